@@ -1,0 +1,274 @@
+"""Analysis of a study table, as in section 3.2 of the paper.
+
+Only rows whose status is converged (:data:`~biped_opt.study.table.CONVERGED_STATUSES`) and
+whose CoT is finite count.  Curves are piecewise linear in the speed between their samples.
+
+- :func:`best_cot`: best CoT over the clearances f_h at each speed, per (gait, actuation)
+  (Fig. 6 of the paper).
+- :func:`transition_speed`: the speed from which one curve stays below another (linear
+  interpolation of the crossing of their difference); used for
+- :func:`walk_to_run_speed` (v_wr, rigid and soft) and :func:`rigid_to_soft_speed` (v_RS).
+- :func:`walk_saving`, :func:`max_walk_saving`: saving of soft over rigid walking,
+  1 - CoT_soft / CoT_rigid.
+- :func:`converged_speeds`: the speeds at which a (gait, actuation) has a converged case.
+- :func:`summarize`: all of the above as the numbers of ``study.json``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from biped_opt.errors import ProblemDefinitionError
+from biped_opt.study.table import Table, is_converged
+
+TableLike = Table | str | os.PathLike | Iterable[Mapping[str, Any]]
+
+
+@dataclass
+class Curve:
+    """Best CoT against speed for one (gait, actuation) or one actuation over gaits.
+
+    Attributes:
+        speeds: increasing forward speeds [m/s].
+        cot: best CoT at each speed [-].
+        rows: the table row giving the best CoT at each speed (its clearance, stiffness, K_zz).
+    """
+
+    label: str
+    speeds: list[float] = field(default_factory=list)
+    cot: list[float] = field(default_factory=list)
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def clearances(self) -> list[float]:
+        """The clearance f_h [m] of the best case at each speed."""
+        return [r["clearance"] for r in self.rows]
+
+    def __len__(self) -> int:
+        return len(self.speeds)
+
+
+def _as_rows(table: TableLike, robot: str | None) -> list[dict[str, Any]]:
+    if isinstance(table, Table):
+        rows = table.rows
+    elif isinstance(table, (str, os.PathLike)):
+        rows = Table.from_csv(Path(table)).rows
+    else:
+        rows = [dict(r) for r in table]
+    robots = sorted({r.get("robot") for r in rows if r.get("robot") is not None})
+    if robot is not None:
+        rows = [r for r in rows if r.get("robot") in (robot, None)]
+    elif len(robots) > 1:
+        raise ProblemDefinitionError(
+            f"the table holds several robots {robots}; pass robot=<one of them>"
+        )
+    return rows
+
+
+def _usable(row: Mapping[str, Any]) -> bool:
+    cot = row.get("cot")
+    return (
+        is_converged(row.get("status"))
+        and isinstance(cot, (int, float))
+        and not isinstance(cot, bool)
+        and math.isfinite(cot)
+    )
+
+
+def _best_by_speed(rows: Iterable[Mapping[str, Any]], label: str) -> Curve:
+    best: dict[float, Mapping[str, Any]] = {}
+    for row in rows:
+        if not _usable(row):
+            continue
+        v = float(row["speed"])
+        current = best.get(v)
+        # Ties: the lower clearance wins, so the choice is deterministic.
+        if current is None or (row["cot"], row["clearance"]) < (
+            current["cot"],
+            current["clearance"],
+        ):
+            best[v] = row
+    speeds = sorted(best)
+    return Curve(
+        label,
+        speeds,
+        [float(best[v]["cot"]) for v in speeds],
+        [dict(best[v]) for v in speeds],
+    )
+
+
+def best_cot(table: TableLike, robot: str | None = None) -> dict[tuple[str, str], Curve]:
+    """Best CoT over clearance at each speed, for each (gait, actuation) present (Fig. 6)."""
+    rows = _as_rows(table, robot)
+    keys = sorted({(r["gait"], r["actuation"]) for r in rows})
+    return {
+        (g, a): _best_by_speed(
+            (r for r in rows if r["gait"] == g and r["actuation"] == a), f"{a} {g}"
+        )
+        for g, a in keys
+    }
+
+
+def best_over_gaits(table: TableLike, actuation: str, robot: str | None = None) -> Curve:
+    """Best CoT over gaits and clearances at each speed for one actuation."""
+    rows = _as_rows(table, robot)
+    return _best_by_speed((r for r in rows if r["actuation"] == actuation), f"{actuation} best")
+
+
+def _clean_curve(speeds: Sequence[float], values: Sequence[float], name: str):
+    s = np.asarray(speeds, dtype=float).ravel()
+    y = np.asarray(values, dtype=float).ravel()
+    if s.shape != y.shape:
+        raise ProblemDefinitionError(
+            f"curve {name}: {s.size} speeds but {y.size} values; give one value per speed"
+        )
+    keep = np.isfinite(s) & np.isfinite(y)
+    s, y = s[keep], y[keep]
+    order = np.argsort(s, kind="stable")
+    s, y = s[order], y[order]
+    if s.size > 1 and np.any(np.diff(s) == 0.0):
+        raise ProblemDefinitionError(
+            f"curve {name} has repeated speeds {sorted(set(s[:-1][np.diff(s) == 0.0]))}; "
+            "give one value per speed"
+        )
+    return s, y
+
+
+def transition_speed(
+    speeds_a: Sequence[float],
+    values_a: Sequence[float],
+    speeds_b: Sequence[float],
+    values_b: Sequence[float],
+) -> float | None:
+    """The speed from which curve b stays below curve a [m/s], or None.
+
+    Both curves are piecewise linear through their (finite) samples.  On the common speed range
+    [v_lo, v_hi] (the overlap of both curves' ranges) the difference d(v) = b(v) - a(v) is
+    evaluated at the union of both curves' sample speeds; it is linear in between.  The result
+    is the lowest speed v* in [v_lo, v_hi] with d(v) < 0 for every v in (v*, v_hi]: with i the
+    last sample where d >= 0, v* = v_i + d_i / (d_i - d_{i+1}) (v_{i+1} - v_i), the zero of the
+    linear interpolation (v* = v_i when d_i = 0, a crossing exactly at a sample speed).  For a
+    single crossing this is where b drops below a; with several, the last drop.
+
+    Returns None (no crossing within the common range) when the ranges do not overlap in more
+    than one point, when b is below a throughout, or when b is not below a at v_hi.
+    """
+    sa, ya = _clean_curve(speeds_a, values_a, "a")
+    sb, yb = _clean_curve(speeds_b, values_b, "b")
+    if sa.size == 0 or sb.size == 0:
+        return None
+    lo, hi = max(sa[0], sb[0]), min(sa[-1], sb[-1])
+    if not lo < hi:
+        return None
+    v = np.union1d(sa, sb)
+    v = np.union1d(v[(v >= lo) & (v <= hi)], [lo, hi])
+    d = np.interp(v, sb, yb) - np.interp(v, sa, ya)
+    not_below = np.flatnonzero(d >= 0.0)
+    if not_below.size == 0:
+        return None
+    i = int(not_below[-1])
+    if i == v.size - 1:
+        return None
+    return float(v[i] + d[i] / (d[i] - d[i + 1]) * (v[i + 1] - v[i]))
+
+
+def walk_to_run_speed(table: TableLike, actuation: str, robot: str | None = None) -> float | None:
+    """Walk-to-run transition speed v_wr [m/s] for one actuation (section 3.2.1).
+
+    The speed from which the best running CoT (over clearance) stays below the best walking CoT
+    (:func:`transition_speed` with a = walk, b = run); None without such a crossing.
+    """
+    curves = best_cot(table, robot)
+    walk = curves.get(("walk", actuation), Curve("walk"))
+    run = curves.get(("run", actuation), Curve("run"))
+    return transition_speed(walk.speeds, walk.cot, run.speeds, run.cot)
+
+
+def rigid_to_soft_speed(table: TableLike, robot: str | None = None) -> float | None:
+    """Rigid-to-soft transition speed v_RS [m/s] (section 3.2.1).
+
+    Definition: let S(v) and R(v) be the best CoT over gaits and clearances at speed v of the
+    soft and of the rigid model (converged cases only), piecewise linear between the speeds where
+    they exist.  v_RS is the lowest speed of the common speed range from which S stays below R up
+    to the top of that range, the zero of the linear interpolation of S - R
+    (:func:`transition_speed` with a = R, b = S).  None when soft is below rigid throughout the
+    common range, or not below at its top, or when the ranges do not overlap.
+    """
+    soft = best_over_gaits(table, "soft", robot)
+    rigid = best_over_gaits(table, "rigid", robot)
+    return transition_speed(rigid.speeds, rigid.cot, soft.speeds, soft.cot)
+
+
+def walk_saving(table: TableLike, robot: str | None = None) -> list[tuple[float, float]]:
+    """Saving of soft over rigid walking, 1 - CoT_soft / CoT_rigid, at each common speed.
+
+    Best CoT over clearance for each; speeds where both converged.  Returns
+    ``[(speed [m/s], saving [-]), ...]`` by increasing speed.
+    """
+    curves = best_cot(table, robot)
+    rigid = curves.get(("walk", "rigid"), Curve("rigid walk"))
+    soft = curves.get(("walk", "soft"), Curve("soft walk"))
+    r = dict(zip(rigid.speeds, rigid.cot, strict=True))
+    out = []
+    for v, c_soft in zip(soft.speeds, soft.cot, strict=True):
+        if v in r and r[v] != 0.0:
+            out.append((v, 1.0 - c_soft / r[v]))
+    return out
+
+
+def max_walk_saving(
+    table: TableLike, robot: str | None = None
+) -> tuple[float | None, float | None]:
+    """(maximum walking saving [-], its speed [m/s]); (None, None) without common speeds.
+
+    Ties go to the lower speed.
+    """
+    savings = walk_saving(table, robot)
+    if not savings:
+        return None, None
+    speed, saving = max(savings, key=lambda vs: (vs[1], -vs[0]))
+    return saving, speed
+
+
+def converged_speeds(
+    table: TableLike, gait: str, actuation: str, robot: str | None = None
+) -> list[float]:
+    """Speeds [m/s] where (gait, actuation) has at least one converged case (any clearance)."""
+    rows = _as_rows(table, robot)
+    return sorted(
+        {
+            float(r["speed"])
+            for r in rows
+            if r["gait"] == gait and r["actuation"] == actuation and _usable(r)
+        }
+    )
+
+
+def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
+    """The headline numbers of a study (keys of ``study.json``, without the wall time).
+
+    Keys: ``v_wr_rigid``, ``v_wr_soft``, ``v_rs`` [m/s] or None; ``max_walk_saving`` [-] (0-1)
+    and ``max_walk_saving_speed`` [m/s] or None; ``walk_saving`` as [[speed, saving], ...];
+    ``rigid_run_speeds``, ``soft_run_speeds`` [m/s]; ``cases``, ``converged`` (counts).
+    """
+    rows = _as_rows(table, robot)
+    saving, saving_speed = max_walk_saving(rows)
+    return {
+        "v_wr_rigid": walk_to_run_speed(rows, "rigid"),
+        "v_wr_soft": walk_to_run_speed(rows, "soft"),
+        "v_rs": rigid_to_soft_speed(rows),
+        "max_walk_saving": saving,
+        "max_walk_saving_speed": saving_speed,
+        "walk_saving": [[v, s] for v, s in walk_saving(rows)],
+        "rigid_run_speeds": converged_speeds(rows, "run", "rigid"),
+        "soft_run_speeds": converged_speeds(rows, "run", "soft"),
+        "cases": len(rows),
+        "converged": sum(1 for r in rows if is_converged(r.get("status"))),
+    }
