@@ -1,0 +1,62 @@
+"""Numeric planar frame quantities and loop-closure residuals (Pinocchio, no CasADi).
+
+The planar rows of a frame quantity are ``(x, z, pitch)`` = rows ``(0, 2, 4)`` of the
+``LOCAL_WORLD_ALIGNED`` 6-vector (linear; angular), see docs/design.md.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+if TYPE_CHECKING:
+    from biped_opt.model.robot import Robot
+
+PLANAR_ROWS = (0, 2, 4)
+"""Rows (x, z, pitch) of a LOCAL_WORLD_ALIGNED 6-vector."""
+
+
+def frame_planar_pose(model: pin.Model, data: pin.Data, q: np.ndarray, frame: str) -> np.ndarray:
+    """Planar pose ``(x [m], z [m], pitch [rad])`` of a frame in the world at configuration q.
+
+    pitch is the rotation about +y: for R = R_y(pitch), pitch = atan2(R[0, 2], R[0, 0]).
+    """
+    fid = model.getFrameId(frame)
+    pin.framesForwardKinematics(model, data, q)
+    M = data.oMf[fid]
+    R = M.rotation
+    return np.array([M.translation[0], M.translation[2], math.atan2(R[0, 2], R[0, 0])])
+
+
+def frame_planar_jacobian(
+    model: pin.Model, data: pin.Data, q: np.ndarray, frame: str
+) -> np.ndarray:
+    """Planar Jacobian (3 x nv) of a frame: rows (x, z, pitch) of the LWA frame Jacobian."""
+    fid = model.getFrameId(frame)
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+    return J[list(PLANAR_ROWS), :]
+
+
+def loop_residual(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Loop-closure residual [m]: planar position (x, z) of frame_b minus frame_a, 2 rows a loop."""
+    data = robot.model.createData()
+    out = []
+    for loop in robot.loops:
+        a = frame_planar_pose(robot.model, data, q, loop.frame_a)
+        b = frame_planar_pose(robot.model, data, q, loop.frame_b)
+        out.append(b[:2] - a[:2])
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def loop_jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Jacobian (2 n_loops x nv) of :func:`loop_residual` with respect to v (``q`` plus ``dq``)."""
+    data = robot.model.createData()
+    rows = []
+    for loop in robot.loops:
+        Ja = frame_planar_jacobian(robot.model, data, q, loop.frame_a)
+        Jb = frame_planar_jacobian(robot.model, data, q, loop.frame_b)
+        rows.append((Jb - Ja)[:2])
+    return np.vstack(rows) if rows else np.zeros((0, robot.model.nv))
