@@ -1,0 +1,63 @@
+"""Generic multi-phase direct-collocation transcription of optimal control problems.
+
+Knows no robot: phases carry implicit DAE dynamics as casadi Functions (paper eqs. (6)-(13)).
+"""
+
+from biped_opt.ocp.collocation import DirectCollocation, Graph, Scheme
+from biped_opt.ocp.problem import (
+    BoundaryConstraint,
+    Continuity,
+    CycleConstraint,
+    FreeDuration,
+    Impact,
+    Parameter,
+    PathConstraint,
+    PathNodes,
+    Periodicity,
+    Phase,
+    Problem,
+    Transition,
+)
+from biped_opt.ocp.solution import (
+    PhaseTrajectory,
+    Sample,
+    Solution,
+    Status,
+    TimeOutOfRangeError,
+    Timings,
+)
+from biped_opt.ocp.solver import Hessian, SolverOptions, guess_from_solution, solve
+from biped_opt.ocp.transcription import NLP, Block, ConstraintBlock, VariableBlock, transcribe
+
+__all__ = [
+    "NLP",
+    "Block",
+    "BoundaryConstraint",
+    "ConstraintBlock",
+    "Continuity",
+    "CycleConstraint",
+    "DirectCollocation",
+    "FreeDuration",
+    "Graph",
+    "Hessian",
+    "Impact",
+    "Parameter",
+    "PathConstraint",
+    "PathNodes",
+    "Periodicity",
+    "Phase",
+    "PhaseTrajectory",
+    "Problem",
+    "Sample",
+    "Scheme",
+    "Solution",
+    "SolverOptions",
+    "Status",
+    "TimeOutOfRangeError",
+    "Timings",
+    "Transition",
+    "VariableBlock",
+    "guess_from_solution",
+    "solve",
+    "transcribe",
+]

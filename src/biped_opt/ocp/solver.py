@@ -1,0 +1,286 @@
+"""Solve a transcribed NLP with IPOPT through ``casadi.nlpsol`` (paper section 2.6)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+
+from biped_opt.errors import ProblemDefinitionError, SolverError
+from biped_opt.ocp.solution import PhaseTrajectory, Solution, Status, Timings
+from biped_opt.ocp.transcription import NLP, Block
+
+__all__ = ["Hessian", "SolverOptions", "guess_from_solution", "solve"]
+
+
+class Hessian(Enum):
+    """Hessian of the Lagrangian used by IPOPT."""
+
+    EXACT = "exact"
+    LIMITED_MEMORY = "limited-memory"
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """IPOPT options (all are passed to IPOPT; ``extra`` adds raw ones, e.g.
+    ``(("mu_strategy", "adaptive"),)``).
+
+    The ``warm_start_*`` values are used only when :func:`solve` gets dual values to start
+    from (IPOPT's ``warm_start_init_point``).
+    """
+
+    linear_solver: Literal["mumps", "spral"] = "mumps"
+    max_iter: int = 3000
+    tol: float = 1e-8
+    acceptable_tol: float = 1e-6
+    acceptable_iter: int = 15
+    constr_viol_tol: float = 1e-8
+    print_level: int = 0
+    hessian: Hessian = Hessian.EXACT
+    mu_init: float = 0.1
+    warm_start_mu_init: float = 1e-6
+    warm_start_bound_push: float = 1e-9
+    warm_start_mult_bound_push: float = 1e-9
+    max_wall_time: float | None = None
+    expand: bool = True
+    extra: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.linear_solver not in ("mumps", "spral"):
+            raise SolverError(
+                f"linear_solver must be 'mumps' or 'spral', got {self.linear_solver!r}"
+            )
+        if not isinstance(self.hessian, Hessian):
+            raise SolverError(
+                f"hessian must be a Hessian member ({[h.name for h in Hessian]}),"
+                f" got {self.hessian!r}"
+            )
+
+    def ipopt(self, warm: bool) -> dict[str, Any]:
+        """The ``ipopt`` sub-dictionary of the nlpsol options."""
+        opts: dict[str, Any] = {
+            "linear_solver": self.linear_solver,
+            "max_iter": int(self.max_iter),
+            "tol": float(self.tol),
+            "acceptable_tol": float(self.acceptable_tol),
+            "acceptable_iter": int(self.acceptable_iter),
+            "constr_viol_tol": float(self.constr_viol_tol),
+            "print_level": int(self.print_level),
+            "hessian_approximation": self.hessian.value,
+            "mu_init": float(self.mu_init),
+            "sb": "yes",
+        }
+        if self.max_wall_time is not None:
+            opts["max_wall_time"] = float(self.max_wall_time)
+        if warm:
+            opts.update(
+                warm_start_init_point="yes",
+                mu_init=float(self.warm_start_mu_init),
+                warm_start_bound_push=float(self.warm_start_bound_push),
+                warm_start_mult_bound_push=float(self.warm_start_mult_bound_push),
+                warm_start_slack_bound_push=float(self.warm_start_bound_push),
+                warm_start_bound_frac=float(self.warm_start_bound_push),
+                warm_start_slack_bound_frac=float(self.warm_start_bound_push),
+            )
+        opts.update(dict(self.extra))
+        return opts
+
+
+def _solver(nlp: NLP, options: SolverOptions, warm: bool) -> tuple[ca.Function, float]:
+    key = (options, warm)
+    if key in nlp._solvers:
+        return nlp._solvers[key], 0.0
+    t0 = time.perf_counter()
+    opts = {
+        "ipopt": options.ipopt(warm),
+        "print_time": False,
+        "record_time": True,
+        "error_on_fail": False,
+        "expand": bool(options.expand),
+    }
+    try:
+        solver = ca.nlpsol("ipopt_solver", "ipopt", {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
+    except RuntimeError as exc:
+        raise SolverError(f"could not create the IPOPT solver: {exc}") from None
+    nlp._solvers[key] = solver
+    return solver, time.perf_counter() - t0
+
+
+def guess_from_solution(nlp: NLP, solution: Solution) -> np.ndarray:
+    """A primal guess for ``nlp`` from a solution of a possibly different discretisation.
+
+    Same layout: the raw vector. Otherwise phases are matched by name and resampled at the
+    nodes' normalised times (states: polynomial, controls: piecewise constant, algebraic:
+    Lagrange), durations, impulses and parameters copied by name; what has no counterpart keeps
+    the NLP's guess.
+    """
+    if list(map(tuple, solution.signature)) == nlp.signature():
+        return np.asarray(solution.w, dtype=float).copy()
+    w = nlp.guess.copy()
+    for ph in nlp.problem.phases:
+        if ph.name not in solution.phases:
+            continue
+        tr: PhaseTrajectory = solution.phases[ph.name]
+        if tr.x.shape[1] != ph.nx or tr.u.shape[1] != ph.nu or tr.z.shape[2] != ph.nz:
+            raise ProblemDefinitionError(
+                f"phase {ph.name!r}: solution sizes (nx, nu, nz) = ({tr.x.shape[1]},"
+                f" {tr.u.shape[1]}, {tr.z.shape[2]}) differ from ({ph.nx}, {ph.nu}, {ph.nz})"
+            )
+        lay = nlp.phase_layout(ph)
+        if lay.duration is not None:
+            w[lay.duration.indices] = np.clip(tr.duration, ph.duration.lower, ph.duration.upper)
+        for vb, attr in ((lay.x, "x"), (lay.xc, "x"), (lay.z, "z"), (lay.u, "u")):
+            if vb.size == 0:
+                continue
+            s = tr.sample(np.clip(vb.tau.ravel(), 0.0, 1.0) * tr.duration)
+            w[vb.indices] = getattr(s, attr).reshape(vb.indices.shape)
+    for par in nlp.problem.parameters:
+        if par.name in solution.parameters and solution.parameters[par.name].size == par.size:
+            w[nlp.variables(par).indices] = solution.parameters[par.name]
+    for b in nlp.blocks:
+        if b.block is Block.IMPULSE and b.owner in solution.impulses:
+            v = solution.impulses[b.owner]
+            if v.size == b.size:
+                w[b.indices] = v
+    return w
+
+
+def _solution(
+    nlp: NLP,
+    w: np.ndarray,
+    lam_x: np.ndarray | None,
+    lam_g: np.ndarray | None,
+    status: Status,
+    return_status: str,
+    iterations: int,
+    timings: Timings,
+) -> Solution:
+    f, g = nlp.evaluate(w)
+    viol = nlp.constraint_violations(w, g)
+    durations = nlp.durations(w)
+    phases = {}
+    t0 = 0.0
+    for ph in nlp.problem.phases:
+        lay = nlp.phase_layout(ph)
+        phases[ph.name] = PhaseTrajectory(
+            name=ph.name,
+            t0=t0,
+            duration=durations[ph.name],
+            degree=int(nlp.method.degree),
+            scheme=nlp.method.scheme.value,
+            tau=nlp.method.tau.copy(),
+            x=w[lay.x.indices],
+            xc=w[lay.xc.indices],
+            z=w[lay.z.indices],
+            u=w[lay.u.indices],
+        )
+        t0 += durations[ph.name]
+    return Solution(
+        status=status,
+        return_status=return_status,
+        iterations=int(iterations),
+        cost=f,
+        max_constraint_violation=max(viol.values(), default=0.0),
+        constraint_violations=viol,
+        timings=timings,
+        w=w,
+        lam_x=lam_x,
+        lam_g=lam_g,
+        g=g,
+        phases=phases,
+        parameters={p.name: w[nlp.variables(p).indices] for p in nlp.problem.parameters},
+        durations=durations,
+        impulses={b.owner: w[b.indices] for b in nlp.blocks if b.block is Block.IMPULSE},
+        signature=nlp.signature(),
+    )
+
+
+def solve(
+    nlp: NLP,
+    options: SolverOptions | None = None,
+    initial_guess: Solution | np.ndarray | None = None,
+    warm_start: Solution | None = None,
+) -> Solution:
+    """Solve ``nlp`` with IPOPT. Never raises because IPOPT did not converge: look at
+    ``solution.status``. Raises :class:`SolverError` only if the solver cannot be run.
+
+    Args:
+        nlp: from :func:`biped_opt.ocp.transcribe`.
+        options: :class:`SolverOptions` (default MUMPS, exact Hessian).
+        initial_guess: None (``nlp.guess``), a full decision vector, or a :class:`Solution`
+            (resampled if its discretisation differs, see :func:`guess_from_solution`).
+        warm_start: a :class:`Solution` of the same NLP layout: its primal values (unless
+            ``initial_guess`` is given) and, when present, its duals ``lam_x``, ``lam_g`` are
+            used with IPOPT's ``warm_start_init_point``.
+    """
+    options = options or SolverOptions()
+    if initial_guess is None:
+        x0 = nlp.guess.copy() if warm_start is None else None
+    elif isinstance(initial_guess, Solution):
+        x0 = guess_from_solution(nlp, initial_guess)
+    else:
+        x0 = np.asarray(initial_guess, dtype=float).reshape(-1)
+        if x0.size != nlp.n_w:
+            raise ProblemDefinitionError(
+                f"initial_guess has {x0.size} entries; the NLP has {nlp.n_w} variables"
+            )
+    lam_x0 = lam_g0 = None
+    if warm_start is not None:
+        if list(map(tuple, warm_start.signature)) != nlp.signature():
+            raise ProblemDefinitionError(
+                "warm_start solution has a different NLP layout; use initial_guess=solution to"
+                " resample it instead"
+            )
+        if x0 is None:
+            x0 = np.asarray(warm_start.w, dtype=float).copy()
+        lam_x0, lam_g0 = warm_start.lam_x, warm_start.lam_g
+    warm = lam_x0 is not None and lam_g0 is not None
+    x0 = np.clip(x0, nlp.lbx, nlp.ubx)
+    solver, setup = _solver(nlp, options, warm)
+    args: dict[str, Any] = dict(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    if warm:
+        args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+    t0 = time.perf_counter()
+    try:
+        res = solver(**args)
+    except RuntimeError as exc:  # evaluation error inside the solve: report, do not raise
+        wall = time.perf_counter() - t0
+        return _solution(
+            nlp,
+            x0,
+            None,
+            None,
+            Status.FAILED,
+            f"exception: {exc}",
+            0,
+            Timings(t_wall_total=wall, solver_setup=setup),
+        )
+    wall = time.perf_counter() - t0
+    st = solver.stats()
+    rs = str(st.get("return_status", "unknown"))
+    if rs in ("Invalid_Option", "Invalid_Problem_Definition"):
+        raise SolverError(f"IPOPT refused to run ({rs}); check SolverOptions {options}")
+    timings = Timings(
+        t_wall_total=float(st.get("t_wall_total", wall)),
+        nlp_f=float(st.get("t_wall_nlp_f", 0.0)),
+        nlp_g=float(st.get("t_wall_nlp_g", 0.0)),
+        nlp_grad_f=float(st.get("t_wall_nlp_grad_f", 0.0)),
+        nlp_jac_g=float(st.get("t_wall_nlp_jac_g", 0.0)),
+        nlp_hess_l=float(st.get("t_wall_nlp_hess_l", 0.0)),
+        solver_setup=setup,
+    )
+    w = np.asarray(res["x"], dtype=float).reshape(-1)
+    return _solution(
+        nlp,
+        w,
+        np.asarray(res["lam_x"], dtype=float).reshape(-1),
+        np.asarray(res["lam_g"], dtype=float).reshape(-1),
+        Status.from_ipopt(rs),
+        rs,
+        int(st.get("iter_count", 0)),
+        timings,
+    )
