@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from biped_opt.viz._errors import VisualizationError
 
-__all__ = ["check_trajectory", "extend_by_symmetry", "resample"]
+__all__ = ["check_trajectory", "extend_by_symmetry", "resample", "sample_at"]
 
 
 def check_trajectory(times: np.ndarray, qs: np.ndarray, nq: int | None = None) -> tuple:
@@ -129,12 +129,26 @@ def resample(
     frame_t = t[0] + np.arange(n_frames) / fps
     if frame_t[-1] < t[-1] - 1e-9:
         frame_t = np.append(frame_t, t[-1])
-    idx = np.clip(np.searchsorted(t, frame_t, side="right") - 1, 0, t.size - 2)
-    u = (frame_t - t[idx]) / (t[idx + 1] - t[idx])
-    if model is None:
-        frame_q = q[idx] + u[:, None] * (q[idx + 1] - q[idx])
-    else:
-        frame_q = np.array(
-            [pin.interpolate(model, q[i], q[i + 1], float(s)) for i, s in zip(idx, u, strict=True)]
+    return frame_t, sample_at(t, q, frame_t, model)
+
+
+def sample_at(
+    times: np.ndarray, qs: np.ndarray, targets: np.ndarray, model: pin.Model | None = None
+) -> np.ndarray:
+    """Configurations at the instants ``targets`` [s] (within [times[0], times[-1]]).
+
+    Interpolation between neighbouring samples as in ``resample``; shape (len(targets), nq).
+    """
+    t, q = check_trajectory(times, qs, None if model is None else model.nq)
+    tt = np.asarray(targets, dtype=float).reshape(-1)
+    span = 1e-9 * max(1.0, abs(t[-1]))
+    if tt.size and (tt.min() < t[0] - span or tt.max() > t[-1] + span):
+        raise VisualizationError(
+            f"sample instants must lie in [{t[0]}, {t[-1]}] s; got [{tt.min()}, {tt.max()}]"
         )
-    return frame_t, frame_q
+    idx = np.clip(np.searchsorted(t, tt, side="right") - 1, 0, t.size - 2)
+    u = np.clip((tt - t[idx]) / (t[idx + 1] - t[idx]), 0.0, 1.0)
+    if model is None:
+        return q[idx] + u[:, None] * (q[idx + 1] - q[idx])
+    out = [pin.interpolate(model, q[i], q[i + 1], float(s)) for i, s in zip(idx, u, strict=True)]
+    return np.array(out).reshape(tt.size, q.shape[1])
