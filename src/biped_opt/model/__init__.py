@@ -6,6 +6,7 @@ See docs/design.md, section "model", for the contract.
 from biped_opt.model.loader import BASE_JOINTS, load_robot
 from biped_opt.model.planar import (
     PLANAR_ROWS,
+    close_loops,
     frame_planar_jacobian,
     frame_planar_pose,
     loop_jacobian,
@@ -23,6 +24,7 @@ __all__ = [
     "LoopClosure",
     "Robot",
     "Symmetry",
+    "close_loops",
     "frame_planar_jacobian",
     "frame_planar_pose",
     "load_robot",

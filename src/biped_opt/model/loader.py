@@ -56,6 +56,7 @@ def load_robot(
     path, kind = resolve_robot(source)
     desc = ux.read_urdf(path)
     reduce = (kind == "example-robot-data") if sagittal_reduction is None else sagittal_reduction
+    masses = ux.link_masses(desc)
     ux.strip_floating_root(desc)
     ux.replace_continuous(desc)
 
@@ -79,14 +80,28 @@ def load_robot(
     full = _build(xml_base, path)
     q_full = _reference_vector(full, desc.reference)
     locked: list[str] = []
+    reduce = reduce and bool(out_of_plane)
     if reduce:
+        # a 3D robot: lock the joints leaving the plane, and the passive joints that are not in
+        # a kinematic loop (fingers, mimic joints: they would be unactuated free DoFs)
         full_axes = _world_axes(full, q_full)
+        in_loops = _loop_joints(full, desc.constraints)
+        actuated_names = (
+            {a.joint for a in desc.actuators}
+            if desc.actuators
+            else {
+                full.names[j]
+                for j in range(1, full.njoints)
+                if full.effortLimit[full.joints[j].idx_v : full.joints[j].idx_v + 1].sum() > 0
+            }
+        )
         for jid in range(1, full.njoints):
             name = full.names[jid]
             if name in BASE_JOINTS:
                 continue
             kind_j, axis = full_axes[name]
-            if not _in_plane(kind_j, axis):
+            passive_free = name not in actuated_names and name not in in_loops
+            if not _in_plane(kind_j, axis) or passive_free:
                 locked.append(name)
         lock_ids = [full.getJointId(n) for n in locked]
         model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full
@@ -150,6 +165,7 @@ def load_robot(
         passive_joints=passive,
         locked_joints=tuple(locked),
         source=kind,
+        link_masses=masses,
         _visual_builder=visual_builder,
     )
     robot._q_reference = _solve_reference(robot, desc.reference, path)
@@ -236,6 +252,24 @@ def _rotation_to_y(n: np.ndarray) -> np.ndarray:
     K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / s
     angle = math.atan2(s, c)
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _loop_joints(model: pin.Model, constraints: list[ux.ConstraintElement]) -> set[str]:
+    """Names of the joints on the tree path between the two links of each loop closure."""
+    out: set[str] = set()
+    for c in constraints:
+        chains = []
+        for link in (c.parent_link, c.child_link):
+            if not model.existBodyName(link):
+                continue
+            j, chain = model.frames[model.getBodyId(link)].parentJoint, []
+            while j > 0:
+                chain.append(j)
+                j = model.parents[j]
+            chains.append(chain)
+        if len(chains) == 2:
+            out.update(model.names[j] for j in set(chains[0]) ^ set(chains[1]))
+    return out
 
 
 def _set_limits(model: pin.Model, continuous: list[str]) -> None:

@@ -60,3 +60,33 @@ def loop_jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
         Jb = frame_planar_jacobian(robot.model, data, q, loop.frame_b)
         rows.append((Jb - Ja)[:2])
     return np.vstack(rows) if rows else np.zeros((0, robot.model.nv))
+
+
+def close_loops(
+    robot: Robot, q: np.ndarray, tol: float = 1e-12, max_iterations: int = 50
+) -> np.ndarray:
+    """Solve the loop closures for the passive joints, the other coordinates held fixed.
+
+    Gauss-Newton (least squares) on :func:`loop_residual` in the passive joints of
+    ``robot.passive_joints``.  Returns the closed configuration; raises RobotDescriptionError if
+    the residual does not fall below ``tol`` [m] (e.g. a crank beyond the linkage's range).
+    """
+    from biped_opt.errors import RobotDescriptionError
+
+    q = np.array(q, dtype=float)
+    if not robot.loops:
+        return q
+    free = [robot.joint_v_index(j) for j in robot.passive_joints]
+    r = loop_residual(robot, q)
+    for _ in range(max_iterations):
+        if np.max(np.abs(r)) < tol:
+            return q
+        J = loop_jacobian(robot, q)[:, free]
+        q[free] -= np.linalg.lstsq(J, r, rcond=None)[0]
+        r = loop_residual(robot, q)
+    if np.max(np.abs(r)) < tol:
+        return q
+    raise RobotDescriptionError(
+        f"the loop closures of {robot.name!r} cannot be closed at this configuration "
+        f"(residual {np.max(np.abs(r)):.3g} m after {max_iterations} Gauss-Newton steps)"
+    )

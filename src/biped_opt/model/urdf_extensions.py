@@ -241,6 +241,16 @@ def _parse_constraint(e: ET.Element, links: list[str], where: str) -> Constraint
     )
 
 
+def link_masses(desc: UrdfDescription) -> dict[str, float]:
+    """Mass [kg] of every link of the URDF as written (0 for links without ``<inertial>``)."""
+    out = {}
+    for e in desc.root:
+        if e.tag == "link":
+            mass = e.find("inertial/mass")
+            out[str(e.get("name"))] = float(mass.get("value", "0")) if mass is not None else 0.0
+    return out
+
+
 def read_urdf(path: Path) -> UrdfDescription:
     """Read and parse a URDF file (see :func:`parse_urdf_text`)."""
     if not path.is_file():
