@@ -55,6 +55,7 @@ from biped_opt.viz.trajectory import check_trajectory, sample_at  # noqa: E402
 __all__ = [
     "CONVERGED_STATUSES",
     "GAITS",
+    "GROUND_LABEL",
     "ACTUATIONS",
     "TABLE_COLUMNS",
     "new_axes",
@@ -81,6 +82,8 @@ TABLE_COLUMNS: tuple[str, ...] = (
 GAITS: tuple[str, ...] = ("walk", "run")
 ACTUATIONS: tuple[str, ...] = ("rigid", "soft")
 CONVERGED_STATUSES: tuple[str, ...] = ("optimal", "acceptable")
+#: label of the ground line of robot drawings (the underscore keeps it out of legends)
+GROUND_LABEL = "_ground"
 _CASE_COLOURS = {
     ("walk", "rigid"): "tab:blue",
     ("walk", "soft"): "tab:green",
@@ -272,7 +275,7 @@ def plot_snapshots(
     allpts = np.vstack(xs_all)
     lo, hi = allpts.min(axis=0), allpts.max(axis=0)
     pad = 0.05 * max(hi[0] - lo[0], hi[1] - lo[1], 1e-3)
-    ax.axhline(0.0, color="0.3", lw=1.0)
+    ax.axhline(0.0, color="0.3", lw=1.0, label=GROUND_LABEL)
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(min(lo[1], 0.0) - pad, hi[1] + pad)
     ax.set_aspect("equal")
@@ -365,7 +368,7 @@ def plot_stance_leg_poses(
             if x0 is None:
                 x0 = pts[0, 0]
             ax.plot(pts[:, 0] - x0, pts[:, 1], "-o", color=colours[k], lw=2.0, ms=3.0)
-        ax.axhline(0.0, color="0.4", lw=0.8, zorder=0)
+        ax.axhline(0.0, color="0.4", lw=0.8, zorder=0, label=GROUND_LABEL)
         ax.set_title(str(label))
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x [m]")
