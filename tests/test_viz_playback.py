@@ -185,7 +185,7 @@ def _chromium() -> str:
 
 
 def _screenshot_cmd(exe: str, url: str, png: Path, budget_ms: int = 5000) -> list[str]:
-    profile = tempfile.mkdtemp(prefix="chromium-profile-")
+    profile = tempfile.mkdtemp(prefix="chromium-profile-", dir=png.parent)
     return [
         exe,
         "--headless",
