@@ -11,12 +11,14 @@ from biped_opt.ocp import (
     Block,
     BoundaryConstraint,
     Continuity,
+    CycleConstraint,
     DirectCollocation,
     FreeDuration,
     Graph,
     Impact,
     Parameter,
     PathConstraint,
+    Periodicity,
     Phase,
     Problem,
     Scheme,
@@ -274,3 +276,331 @@ def test_guess_warm_start_and_persistence(tmp_path) -> None:
     assert solve(nlp, OPTS, initial_guess=back).iterations <= 2
     with pytest.raises(ProblemDefinitionError):
         sol.phase("rise").sample(sol.durations["rise"] * 1.1)
+
+
+# ---------------------------------------------------------------------- collocation coefficients
+@pytest.mark.parametrize("scheme", list(Scheme))
+@pytest.mark.parametrize("degree", [1, 2, 3, 4, 5])
+def test_collocation_coefficients_exact_on_polynomials(scheme: Scheme, degree: int) -> None:
+    m = DirectCollocation(degree, scheme)
+    rng = np.random.default_rng(degree)
+    coeffs = rng.normal(size=degree + 1)  # random polynomial of degree c
+    poly = np.polynomial.Polynomial(coeffs)
+    vals = poly(m.nodes)
+    assert np.allclose(vals @ m.derivative_matrix, poly.deriv()(m.tau), atol=1e-10)
+    assert vals @ m.end_weights == pytest.approx(poly(1.0), abs=1e-10)
+    exact_deg = 2 * degree - 1 if scheme is Scheme.LEGENDRE else 2 * degree - 2
+    q = np.polynomial.Polynomial(rng.normal(size=exact_deg + 1))
+    integral = q.integ()(1.0) - q.integ()(0.0)
+    assert m.quadrature_weights @ q(m.tau) == pytest.approx(integral, abs=1e-10)
+    assert m.endpoint_coincides == (scheme is Scheme.RADAU)
+
+
+@pytest.mark.parametrize("scheme", list(Scheme))
+@pytest.mark.parametrize("degree", [1, 2, 4, 5])
+def test_all_degrees_solve_double_integrator(scheme: Scheme, degree: int) -> None:
+    n = 30
+    ph = Phase(
+        "move",
+        double_integrator(),
+        intervals=n,
+        duration=1.0,
+        cost=energy(),
+        start_constraints=[fix_state([0, 0])],
+        end_constraints=[fix_state([1, 0])],
+    )
+    sol = solve(transcribe(Problem([ph]), DirectCollocation(degree, scheme)), OPTS)
+    assert sol.success
+    assert sol.cost == pytest.approx(12.0, rel=5e-3)
+
+
+# ---------------------------------------------------------------------- convergence order
+def _pendulum_ivp_error(
+    n: int, method: DirectCollocation, theta0: float, duration: float, reference: np.ndarray
+) -> float:
+    f = dae(2, 0, 0, 0, lambda x, xd, z, u, p: xd - ca.vertcat(x[1], -ca.sin(x[0])))
+    ph = Phase(
+        "swing", f, intervals=n, duration=duration, start_constraints=[fix_state([theta0, 0.0])]
+    )
+    sol = solve(transcribe(Problem([ph]), method), SolverOptions(tol=1e-12, constr_viol_tol=1e-13))
+    assert sol.success and sol.max_constraint_violation < 1e-12
+    return float(np.max(np.abs(sol.phase(ph).x[-1] - reference)))
+
+
+@pytest.mark.parametrize(
+    ("scheme", "degree", "order", "meshes"),
+    [
+        (Scheme.RADAU, 2, 3, (4, 8, 16, 32)),
+        (Scheme.LEGENDRE, 2, 4, (4, 8, 16, 32)),
+        (Scheme.RADAU, 3, 5, (3, 6, 12)),
+        (Scheme.LEGENDRE, 3, 6, (3, 6, 12)),
+    ],
+)
+def test_convergence_order(scheme: Scheme, degree: int, order: int, meshes) -> None:
+    """End-point error of theta'' = -sin(theta) falls like h^(2c-1) (Radau) / h^(2c) (Legendre)."""
+    from scipy.integrate import solve_ivp
+
+    theta0, duration = 1.2, 3.0
+    ref = solve_ivp(
+        lambda t, y: [y[1], -np.sin(y[0])],
+        (0, duration),
+        [theta0, 0.0],
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-13,
+    ).y[:, -1]
+    errors = [
+        _pendulum_ivp_error(n, DirectCollocation(degree, scheme), theta0, duration, ref)
+        for n in meshes
+    ]
+    slope = -np.polyfit(np.log(meshes), np.log(errors), 1)[0]
+    assert slope == pytest.approx(order, abs=0.35), (errors, slope)
+
+
+# ---------------------------------------------------------------------- DAE with a multiplier
+def cartesian_pendulum(mass: float, length: float, nu: int) -> ca.Function:
+    """Point mass on a rigid massless rod, Cartesian coordinates, multiplier lambda [N/m]:
+    m a = -lambda r (+ u e_x) - m g e_z, index reduced to r . a + |v|^2 = 0."""
+
+    def res(x, xd, z, u, p):
+        force_x = u[0] if nu else 0
+        return ca.vertcat(
+            xd[0] - x[2],
+            xd[1] - x[3],
+            mass * xd[2] + z[0] * x[0] - force_x,
+            mass * xd[3] + z[0] * x[1] + mass * G,
+            x[0] * xd[2] + x[1] * xd[3] + x[2] ** 2 + x[3] ** 2,
+        )
+
+    return dae(4, 1, nu, 0, res)
+
+
+def pendulum_invariants(length: float) -> ca.Function:
+    """(4b): position and velocity level invariants of the rod."""
+    return state_fn(
+        4, 0, lambda x, p: ca.vertcat(x[0] ** 2 + x[1] ** 2 - length**2, x[0] * x[2] + x[1] * x[3])
+    )
+
+
+def test_dae_pendulum_multiplier() -> None:
+    """Released at rest from theta0: compare the Cartesian DAE solution with the angle ODE and
+    the multiplier with the rod tension m (g cos(theta) + L theta'^2) / L."""
+    from scipy.integrate import solve_ivp
+
+    mass, length, theta0, duration = 1.5, 0.8, 1.0, 1.2
+    x0 = [length * np.sin(theta0), -length * np.cos(theta0), 0.0, 0.0]
+    start = [
+        BoundaryConstraint("invariants", pendulum_invariants(length)),
+        BoundaryConstraint(
+            "release",
+            state_fn(4, 0, lambda x, p: ca.vertcat(x[0], x[2])),
+            [x0[0], 0.0],
+            [x0[0], 0.0],
+        ),
+    ]
+    ph = Phase(
+        "swing",
+        cartesian_pendulum(mass, length, 0),
+        intervals=30,
+        duration=duration,
+        start_constraints=start,
+        x_bounds=([-2, -2, -10, -10], [2, 0, 10, 10]),
+    )
+    nlp = transcribe(Problem([ph]), DirectCollocation(3, Scheme.RADAU))
+    nlp.set_phase_guess(ph, states=np.array(x0), algebraic=np.array([mass * G / length]))
+    sol = solve(nlp, OPTS)
+    assert sol.success
+    jac = nlp.equality_jacobian(sol.w)
+    assert jac.shape[0] == jac.shape[1] and np.linalg.matrix_rank(jac) == jac.shape[0]
+    t = np.linspace(0, duration, 17)
+    ref = solve_ivp(
+        lambda s, y: [y[1], -G / length * np.sin(y[0])],
+        (0, duration),
+        [theta0, 0.0],
+        t_eval=t,
+        rtol=1e-12,
+        atol=1e-12,
+    ).y
+    s = sol.phase(ph).sample(t)
+    assert np.allclose(s.x[:, 0], length * np.sin(ref[0]), atol=2e-6)
+    assert np.allclose(s.x[:, 1], -length * np.cos(ref[0]), atol=2e-6)
+    tension = mass * (G * np.cos(ref[0]) + length * ref[1] ** 2) / length
+    # z is the degree c-1 Lagrange polynomial through the collocation values: O(h^c) in between
+    assert np.allclose(s.z[:, 0], tension, rtol=5e-4)
+    # drift of the position invariant stays at the discretisation error level
+    radius = np.hypot(sol.phase(ph).x[:, 0], sol.phase(ph).x[:, 1])
+    assert np.max(np.abs(radius - length)) < 1e-6
+
+
+# ---------------------------------------------------------------------- periodicity
+def _lq_boundary_solution(a_mat, b_mat, e0, et, e, duration):
+    """Exact optimum of min int |u|^2, x' = A x + B u, E0 x(0) + ET x(T) = e (Pontryagin:
+    u = -B^T p / 2, p' = -A^T p, p(0) = -E0^T nu, p(T) = ET^T nu): returns x(t), u(t) callables."""
+    from scipy.linalg import expm
+
+    n, m = a_mat.shape[0], e.size
+    ham = np.block([[a_mat, -0.5 * b_mat @ b_mat.T], [np.zeros((n, n)), -a_mat.T]])
+    phi = expm(ham * duration)
+    # unknowns [x0, p0, nu]
+    rows = [
+        np.hstack([e0 + et @ phi[:n, :n], et @ phi[:n, n:], np.zeros((m, m))]),
+        np.hstack([np.zeros((n, n)), np.eye(n), e0.T]),
+        np.hstack([phi[n:, :n], phi[n:, n:], -et.T]),
+    ]
+    sol = np.linalg.solve(np.vstack(rows), np.concatenate([e, np.zeros(2 * n)]))
+    y0 = sol[: 2 * n]
+
+    def state(t):
+        return np.array([(expm(ham * ti) @ y0)[:n] for ti in np.atleast_1d(t)])
+
+    def control(t):
+        return np.array([-0.5 * b_mat.T @ (expm(ham * ti) @ y0)[n:] for ti in np.atleast_1d(t)])
+
+    return state, control
+
+
+def _swap_problem(n: int, method: DirectCollocation):
+    """Forward coordinate s (excluded from periodicity) and two coupled oscillators a, b that
+    swap roles after the half period: x(0) = Pi x(T) on (a, b, vs, va, vb)."""
+    omega2, kappa, amp, dist, duration = 4.0, 1.0, 0.5, 0.3, 1.0
+    a_mat = np.zeros((6, 6))
+    a_mat[:3, 3:] = np.eye(3)
+    a_mat[4, 1:3] = [-omega2 - kappa, kappa]
+    a_mat[5, 1:3] = [kappa, -omega2 - kappa]
+    b_mat = np.vstack([np.zeros((3, 3)), np.eye(3)])
+    f = dae(
+        6,
+        0,
+        3,
+        0,
+        lambda x, xd, z, u, p: xd - (ca.mtimes(ca.DM(a_mat), x) + ca.mtimes(ca.DM(b_mat), u)),
+    )
+    cost = path_fn(6, 0, 3, 0, lambda x, u, z, p: ca.sumsqr(u))
+    perm = np.eye(6)[[0, 2, 1, 3, 5, 4]]
+    start = BoundaryConstraint(
+        "start", state_fn(6, 0, lambda x, p: ca.vertcat(x[0], x[1])), [0.0, amp], [0.0, amp]
+    )
+    xs, xe, pp = _sym(6, "xs"), _sym(6, "xe"), _sym(0, "p")
+    step = CycleConstraint("step", ca.Function("step", [xs, xe, pp], [xe[0] - xs[0]]), dist, dist)
+    ph = Phase("half", f, intervals=n, duration=duration, cost=cost, start_constraints=[start])
+    prob = Problem([ph], periodicity=Periodicity(perm, excluded=[0]), cycle_constraints=[step])
+    # exact answer
+    e0 = np.zeros((8, 6))
+    et = np.zeros((8, 6))
+    e0[0, 0] = 1
+    e0[1, 1] = 1
+    sel = [1, 2, 3, 4, 5]
+    e0[2:7, :] = np.eye(6)[sel]
+    et[2:7, :] = -perm[sel]
+    e0[7, 0], et[7, 0] = -1, 1
+    e = np.array([0, amp, 0, 0, 0, 0, 0, dist])
+    exact = _lq_boundary_solution(a_mat, b_mat, e0, et, e, duration)
+    return prob, transcribe(prob, method), exact
+
+
+def test_periodic_swap_symmetry_against_exact_lq() -> None:
+    prob, nlp, (state, control) = _swap_problem(40, DirectCollocation(3, Scheme.RADAU))
+    assert nlp.constraint("periodicity").size == 5
+    sol = solve(nlp, OPTS)
+    assert sol.success
+    t = np.linspace(0, 1, 21)
+    ref_x = state(t)
+    exact_cost = np.trapezoid(
+        np.sum(control(np.linspace(0, 1, 2001)) ** 2, axis=1), np.linspace(0, 1, 2001)
+    )
+    assert sol.cost == pytest.approx(exact_cost, rel=2e-3)
+    assert np.max(np.abs(sol.phase("half").sample(t).x - ref_x)) < 2e-3 * np.abs(ref_x).max()
+    x0, xt = sol.phase("half").x[0], sol.phase("half").x[-1]
+    assert xt[0] - x0[0] == pytest.approx(0.3, abs=1e-10)
+    assert np.allclose(x0[[1, 2, 4, 5]], xt[[2, 1, 5, 4]], atol=1e-10)
+
+
+def test_legendre_and_radau_agree() -> None:
+    sols = [solve(_swap_problem(30, DirectCollocation(3, s))[1], OPTS) for s in Scheme]
+    assert all(s.success for s in sols)
+    assert sols[0].cost == pytest.approx(sols[1].cost, rel=1e-6)
+    t = np.linspace(0, 1, 13)
+    xa, xb = (s.phase("half").sample(t).x for s in sols)
+    assert np.max(np.abs(xa - xb)) < 1e-6
+
+
+def _periodic_pendulum(projection, n: int = 20):
+    """Forced Cartesian pendulum (DAE, invariants imposed once at the start) over a half period
+    with the mirror symmetry x(0) = Pi x(T_h), Pi = diag(-1, 1, -1, 1), amplitude fixed by
+    px(0) = -L sin(theta0). T_h is the natural half period of that amplitude, so the optimum is
+    the free swing from rest at the extreme (u = 0)."""
+    from scipy.special import ellipk
+
+    mass, length, theta0 = 1.0, 1.0, 0.9
+    t_half = 2 * np.sqrt(length / G) * ellipk(np.sin(theta0 / 2) ** 2)
+    px0, py0 = -length * np.sin(theta0), -length * np.cos(theta0)
+    start = [
+        BoundaryConstraint("invariants", pendulum_invariants(length)),
+        BoundaryConstraint("amplitude", state_fn(4, 0, lambda x, p: x[0]), px0, px0),
+    ]
+    cost = path_fn(4, 1, 1, 0, lambda x, u, z, p: ca.sumsqr(u))
+    ph = Phase(
+        "swing",
+        cartesian_pendulum(mass, length, 1),
+        intervals=n,
+        duration=t_half,
+        cost=cost,
+        start_constraints=start,
+        x_bounds=([-2, -2, -10, -10], [2, 0, 10, 10]),
+    )
+    prob = Problem([ph], periodicity=Periodicity(np.diag([-1.0, 1, -1, 1]), projection=projection))
+    nlp = transcribe(prob, DirectCollocation(3, Scheme.RADAU))
+
+    def guess(t):
+        th = theta0 * np.cos(np.pi * t / t_half)
+        dth = -theta0 * np.pi / t_half * np.sin(np.pi * t / t_half)
+        return [
+            length * np.sin(-th),
+            -length * np.cos(th),
+            -length * np.cos(th) * dth,
+            -length * np.sin(th) * dth,
+        ]
+
+    nlp.set_phase_guess(ph, states=guess, algebraic=np.array([mass * G / length]))
+    return nlp, (mass, length, theta0, px0, py0)
+
+
+def test_periodicity_projection_gives_full_row_rank() -> None:
+    """(10): Z spans the tangent space of the invariants at x(0); the equality Jacobian then has
+    full row rank, and a duplicated direction in Z makes it rank deficient by exactly one."""
+    px0, py0 = -np.sin(0.9), -np.cos(0.9)
+    # null space of d(c, J v)/dx at (px0, py0, 0, 0): tangential position and velocity
+    z_mat = np.array([[py0, 0], [-px0, 0], [0, py0], [0, -px0]])
+    nlp, (mass, length, theta0, _, _) = _periodic_pendulum(z_mat)
+    sol = solve(nlp, OPTS)
+    assert sol.success
+    assert sol.cost < 1e-6  # free swing up to the discretisation error
+    tr = sol.phase("swing")
+    # starts near rest at the extreme (the start speed is only O(sqrt(period error)) small:
+    # the half period depends quadratically on it)
+    assert np.allclose(tr.x[0], [px0, py0, 0, 0], atol=5e-3)
+    bottom = tr.sample(tr.duration / 2).x[0]
+    assert bottom[:2] == pytest.approx([0.0, -length], abs=1e-3)
+    assert np.hypot(bottom[2], bottom[3]) == pytest.approx(
+        np.sqrt(2 * G * length * (1 - np.cos(theta0))), rel=1e-4
+    )
+    assert sol.phase("swing").z[0, 0, 0] == pytest.approx(
+        mass * G * np.cos(theta0) / length, rel=1e-3
+    )
+    jac = nlp.equality_jacobian(sol.w)
+    sv = np.linalg.svd(jac, compute_uv=False)
+    assert jac.shape[0] < jac.shape[1]
+    assert sv[-1] > 1e-8 * sv[0]  # full row rank (measured ratio ~1e-5)
+    assert np.linalg.matrix_rank(jac) == jac.shape[0]
+    # a redundant row: one direction of Z imposed twice
+    redundant, _ = _periodic_pendulum(np.hstack([z_mat, z_mat[:, :1]]))
+    assert redundant.n_g == nlp.n_g + 1 and redundant.n_w == nlp.n_w
+    jac_r = redundant.equality_jacobian(sol.w)
+    sv_r = np.linalg.svd(jac_r, compute_uv=False)
+    assert sv_r[-1] < 1e-14 * sv_r[0]
+    assert np.linalg.matrix_rank(jac_r) == jac_r.shape[0] - 1
+    # without projection the 4 periodicity rows are nearly implied by the start invariants
+    full, _ = _periodic_pendulum(None)
+    sol_full = solve(full, OPTS, initial_guess=sol)
+    sv_f = np.linalg.svd(full.equality_jacobian(sol_full.w), compute_uv=False)
+    assert sv_f[-1] / sv_f[0] < 1e-2 * sv[-1] / sv[0]
