@@ -63,13 +63,20 @@ def loop_jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
 
 
 def close_loops(
-    robot: Robot, q: np.ndarray, tol: float = 1e-12, max_iterations: int = 50
+    robot: Robot,
+    q: np.ndarray,
+    tol: float = 1e-12,
+    max_iterations: int = 100,
+    max_step: float = 0.2,
 ) -> np.ndarray:
     """Solve the loop closures for the passive joints, the other coordinates held fixed.
 
     Gauss-Newton (least squares) on :func:`loop_residual` in the passive joints of
-    ``robot.passive_joints``.  Returns the closed configuration; raises RobotDescriptionError if
-    the residual does not fall below ``tol`` [m] (e.g. a crank beyond the linkage's range).
+    ``robot.passive_joints``, starting from the passive coordinates in ``q``; steps are scaled to
+    at most ``max_step`` [rad] so that the solution stays on the assembly branch nearest to the
+    start (a four-bar has two: for SoftLegs the parallelogram and the crossed one).  Returns the
+    closed configuration; raises RobotDescriptionError if the residual does not fall below
+    ``tol`` [m] (e.g. a crank beyond the linkage's range).
     """
     from biped_opt.errors import RobotDescriptionError
 
@@ -82,7 +89,8 @@ def close_loops(
         if np.max(np.abs(r)) < tol:
             return q
         J = loop_jacobian(robot, q)[:, free]
-        q[free] -= np.linalg.lstsq(J, r, rcond=None)[0]
+        step = np.linalg.lstsq(J, r, rcond=None)[0]
+        q[free] -= step * min(1.0, max_step / max(np.max(np.abs(step)), 1e-300))
         r = loop_residual(robot, q)
     if np.max(np.abs(r)) < tol:
         return q

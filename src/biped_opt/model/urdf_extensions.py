@@ -154,7 +154,9 @@ def parse_urdf_text(text: str, path: Path | None = None) -> UrdfDescription:
             raise RobotDescriptionError(f"{where}: joint {jname!r} needs <parent> and <child>")
         for el in (parent, child):
             if el.get("link") not in links:
-                raise UnknownNameError("link", str(el.get("link")), links)
+                err = UnknownNameError("link", str(el.get("link")), links)
+                err.args = (f"{where}: joint {jname!r}: {err.args[0]}",)
+                raise err
         joints[jname] = e
         children.add(str(child.get("link")))
     roots = [n for n in links if n not in children]
@@ -170,7 +172,9 @@ def parse_urdf_text(text: str, path: Path | None = None) -> UrdfDescription:
         if _is_ext(e, "actuator"):
             joint = e.get("joint")
             if joint not in joints:
-                raise UnknownNameError("joint", str(joint), joints)
+                err = UnknownNameError("joint", str(joint), joints)
+                err.args = (f"{where}: <biped_opt:actuator>: {err.args[0]}",)
+                raise err
             what = f"{where}: actuator of joint {joint!r}"
             actuators.append(
                 ActuatorElement(
@@ -183,7 +187,9 @@ def parse_urdf_text(text: str, path: Path | None = None) -> UrdfDescription:
         elif _is_ext(e, "reference"):
             joint = e.get("joint")
             if joint not in joints:
-                raise UnknownNameError("joint", str(joint), joints)
+                err = UnknownNameError("joint", str(joint), joints)
+                err.args = (f"{where}: <biped_opt:reference>: {err.args[0]}",)
+                raise err
             value = _float_attr(e, "position", f"{where}: reference of joint {joint!r}")
             if value is None:
                 raise RobotDescriptionError(
@@ -215,7 +221,9 @@ def _parse_constraint(e: ET.Element, links: list[str], where: str) -> Constraint
             raise RobotDescriptionError(f"{what}: needs a <{role} link=...> child")
         link = str(el.get("link"))
         if link not in links:
-            raise UnknownNameError("link", link, links)
+            err = UnknownNameError("link", link, links)
+            err.args = (f"{what}: {role} {err.args[0]}",)
+            raise err
         origin = e.find(f"{role}_origin")
         if origin is None:
             origin = el.find("origin")
