@@ -72,8 +72,6 @@ def all_joints_chain(root: str = "planar", seed: int = 3) -> pin.Model:
     ax /= np.linalg.norm(ax)
     ax2 = rng.normal(size=3)
     ax2 /= np.linalg.norm(ax2)
-    ax3 = rng.normal(size=3)
-    ax3 /= np.linalg.norm(ax3)
     joints += [
         ("rx", pin.JointModelRX()),
         ("ry", pin.JointModelRY()),
@@ -86,7 +84,8 @@ def all_joints_chain(root: str = "planar", seed: int = 3) -> pin.Model:
         ("rubx", pin.JointModelRUBX()),
         ("ruby", pin.JointModelRUBY()),
         ("rubz", pin.JointModelRUBZ()),
-        ("rubunaligned", pin.JointModelRevoluteUnboundedUnaligned(ax3)),
+        # the Python constructor takes no axis: default axis (x)
+        ("rubunaligned", pin.JointModelRevoluteUnboundedUnaligned()),
     ]
     for k, (name, jm) in enumerate(joints):
         placement = _random_se3(rng) if k else pin.SE3.Identity()
@@ -236,8 +235,11 @@ def four_bar_biped(seed: int = 11, motor_inertia: float = 0.01, motor_damping: f
     spec = SimpleNamespace(
         torque_limit=20.0, motor_inertia=motor_inertia, motor_damping=motor_damping
     )
+    q_ref = np.zeros(model.nq)
+    q_ref[1] = 0.1 + THIGH + SHANK + SOLE_Z  # soles on the ground
     return SimpleNamespace(
         name="four_bar_biped",
+        q_reference=lambda: q_ref.copy(),
         model=model,
         actuated_joints=actuated,
         actuators=tuple(spec for _ in actuated),
@@ -265,4 +267,37 @@ def closed_state(
         ia = model.joints[model.getJointId(f"{side}_ankle")].idx_q
         q[icp], q[ia] = -q[ic], q[ic]
         v[icp], v[ia] = -v[ic], v[ic]
+    return q, v
+
+
+def softlegs():
+    """The SoftLegs robot from the model loader."""
+    from biped_opt.model import load_robot
+
+    return load_robot("softlegs")
+
+
+def close_loops(robot, contacts, q: np.ndarray, v: np.ndarray, iters: int = 30):
+    """Project (q, v) onto the loop closures by moving the passive joints only.
+
+    ``contacts`` must be a ContactSet whose rows are the loops only (feet=()).  Newton on the
+    passive coordinates for c(q) = 0, then the passive velocities from J v = 0.
+    """
+    model = robot.model
+    passive = [
+        int(model.joints[model.getJointId(n)].idx_v)
+        for n in model.names[1:]
+        if n not in robot.actuated_joints and n not in ("base_x", "base_z", "base_pitch")
+    ]
+    q = np.array(q, dtype=float)
+    for _ in range(iters):
+        c = np.array(contacts.c(q)).ravel()
+        if np.abs(c).max() < 1e-14:
+            break
+        J = np.array(contacts.J(q))[:, passive]
+        q[passive] -= np.linalg.lstsq(J, c, rcond=None)[0]
+    J = np.array(contacts.J(q))
+    others = [i for i in range(model.nv) if i not in passive]
+    v = np.array(v, dtype=float)
+    v[passive] = -np.linalg.solve(J[:, passive], J[:, others] @ v[others])
     return q, v

@@ -147,6 +147,19 @@ class _JointInfo:
     S_local: np.ndarray  # 6 x nv, constant in the child frame
 
 
+def _unaligned_axis(model, i: int, angular: bool) -> np.ndarray:
+    """Axis of an unaligned joint, read from its (constant) motion subspace at the neutral
+    configuration (the Python bindings do not expose ``axis`` for every unaligned joint type)."""
+    import pinocchio as pin  # noqa: PLC0415
+
+    jm = model.joints[i]
+    jd = jm.createData()
+    jm.calc(jd, pin.neutral(model))
+    S = np.asarray(jd.S, dtype=float).reshape(6)
+    axis = S[3:6] if angular else S[0:3]
+    return axis / np.linalg.norm(axis)
+
+
 def _joint_info(model, i: int) -> _JointInfo:
     jm = model.joints[i]
     kind = jm.shortname()
@@ -166,13 +179,13 @@ def _joint_info(model, i: int) -> _JointInfo:
         axis = _AXES[kind[-1]]
         S[3:6, 0] = axis
     elif kind in ("JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"):
-        axis = np.asarray(jm.extract().axis, dtype=float).reshape(3)
+        axis = _unaligned_axis(model, i, angular=True)
         S[3:6, 0] = axis
     elif kind in ("JointModelPX", "JointModelPY", "JointModelPZ"):
         axis = _AXES[kind[-1]]
         S[0:3, 0] = axis
     elif kind == "JointModelPrismaticUnaligned":
-        axis = np.asarray(jm.extract().axis, dtype=float).reshape(3)
+        axis = _unaligned_axis(model, i, angular=False)
         S[0:3, 0] = axis
     elif kind == "JointModelFreeFlyer":
         S[:, :] = np.eye(6)

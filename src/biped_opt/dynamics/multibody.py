@@ -165,10 +165,26 @@ class Multibody:
     # ---- helpers -----------------------------------------------------------------------------
 
     def frame_id(self, name: str) -> int:
-        """Index of the frame ``name`` in ``model.frames`` (UnknownNameError lists the names)."""
-        if not self.model.existFrame(name):
-            raise UnknownNameError("frame", name, [f.name for f in self.model.frames])
-        return int(self.model.getFrameId(name))
+        """Index of the frame ``name`` in ``model.frames`` (UnknownNameError lists the names).
+
+        When several frames share the name (URDF: a joint and a link of the same name), the
+        first of type OP_FRAME, BODY, FIXED_JOINT, JOINT, SENSOR is taken.
+        """
+        matches = [i for i, f in enumerate(self.model.frames) if f.name == name]
+        if not matches:
+            raise UnknownNameError("frame", name, {f.name for f in self.model.frames})
+        if len(matches) == 1:
+            return matches[0]
+        import pinocchio as pin  # noqa: PLC0415
+
+        order = [
+            pin.FrameType.OP_FRAME,
+            pin.FrameType.BODY,
+            pin.FrameType.FIXED_JOINT,
+            pin.FrameType.JOINT,
+            pin.FrameType.SENSOR,
+        ]
+        return min(matches, key=lambda i: order.index(self.model.frames[i].type))
 
     def _cached(self, key: tuple, build) -> ca.Function:
         fn = self._cache.get(key)
