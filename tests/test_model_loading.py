@@ -303,3 +303,13 @@ def test_feet_found_on_one_side_only(tmp_path):
     text = re.sub(r"\bright_sole\b", "right_plate", text)
     with pytest.raises(RobotDescriptionError, match="no 'right_sole' frame.*--foot"):
         load_robot(_write(tmp_path, text))
+
+
+def test_robot_files_are_package_data():
+    """The built-in robots live under biped_opt/robots, the package-data path of pyproject.toml."""
+    import biped_opt
+    from biped_opt.model.resources import builtin_robot_names, builtin_robots_dir
+
+    package_dir = Path(biped_opt.__file__).parent / "robots"
+    assert (package_dir / "softlegs_description" / "urdf" / "softlegs.urdf").is_file()
+    assert builtin_robots_dir() is not None and "softlegs" in builtin_robot_names()
