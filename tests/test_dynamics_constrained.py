@@ -102,6 +102,26 @@ def test_contact_jacobian_and_gamma(setup):
         assert np.isclose(inv[2], np.arctan2(R[0, 2], R[0, 0]))
 
 
+def test_point_feet_have_two_rows():
+    """Point feet: rows (x, z) of the frame, force multipliers (f_x, f_z)."""
+    from types import SimpleNamespace
+
+    robot = four_bar_biped()
+    robot.feet = tuple(SimpleNamespace(name=f.name, kind="point", frame=f.toe) for f in robot.feet)
+    mb = Multibody(robot.model, backend="builtin")
+    cs = ContactSet(robot, mb, feet=robot.feet)
+    assert cs.m == 2 * 2 + 2 * 2
+    assert cs.row_labels[:2] == ["left.f_x", "left.f_z"]
+    rng = np.random.default_rng(41)
+    for _ in range(N_STATES):
+        q = robot.q_reference() + rng.uniform(-0.5, 0.5, robot.model.nq)
+        J = np.array(cs.J(q))
+        Jt = np.array(mb.frame_jacobian(robot.feet[1].frame)(q))
+        assert np.allclose(J[cs.slices["right"]], Jt[[0, 2]])
+        p = np.array(mb.frame_position(robot.feet[1].frame)(q)).ravel()
+        assert np.allclose(np.array(cs.c(q)).ravel()[cs.slices["right"]], p[[0, 2]])
+
+
 def test_contact_set_errors(setup):
     robot, mb, _ = setup
     with pytest.raises(UnknownNameError, match="left"):
@@ -348,7 +368,7 @@ def test_leg_jacobian_against_finite_differences(setup):
     model = robot.model
     qi = [int(model.joints[model.getJointId(n)].idx_q) for n in names]
     eps = 1e-6
-    for _ in range(10):
+    for _ in range(N_STATES):
         q, _v = _random_closed(robot, loops_only, rng, spread=0.3)
         d = rng.normal(size=len(names))
         qp, qm = q.copy(), q.copy()

@@ -34,7 +34,6 @@ import warnings
 from typing import Any
 
 import casadi as ca
-import numpy as np
 
 from biped_opt.dynamics.builtin import BuiltinAlgorithms
 from biped_opt.errors import BackendError, UnknownNameError
@@ -312,18 +311,3 @@ class Multibody:
             ("com",),
             lambda: ca.Function("com", [q], [self._alg.center_of_mass(q)], ["q"], ["c"]),
         )
-
-    # ---- numeric convenience -----------------------------------------------------------------
-
-    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
-        """A random configuration within the joint limits (finite ones) or in [-1, 1]."""
-        import pinocchio as pin  # noqa: PLC0415
-
-        lo = np.array(self.model.lowerPositionLimit, dtype=float)
-        hi = np.array(self.model.upperPositionLimit, dtype=float)
-        lo = np.where(np.isfinite(lo) & (lo > -1e3), lo, -1.0)
-        hi = np.where(np.isfinite(hi) & (hi < 1e3), hi, 1.0)
-        u = rng.uniform(size=self.nq)
-        q0 = lo + u * (hi - lo)
-        # normalise quaternions / cos-sin pairs through pinocchio's Lie group
-        return np.array(pin.normalize(self.model, q0), dtype=float)
