@@ -15,6 +15,7 @@ from biped_opt.ocp import (
     DirectCollocation,
     FreeDuration,
     Graph,
+    Hessian,
     Impact,
     Parameter,
     PathConstraint,
@@ -604,3 +605,123 @@ def test_periodicity_projection_gives_full_row_rank() -> None:
     sol_full = solve(full, OPTS, initial_guess=sol)
     sv_f = np.linalg.svd(full.equality_jacobian(sol_full.w), compute_uv=False)
     assert sv_f[-1] / sv_f[0] < 1e-2 * sv[-1] / sv[0]
+
+
+# ---------------------------------------------------------------------- options, sizes, errors
+@pytest.mark.parametrize(
+    "options",
+    [
+        SolverOptions(linear_solver="spral"),
+        SolverOptions(hessian=Hessian.LIMITED_MEMORY, tol=1e-9),
+        SolverOptions(expand=False),
+    ],
+)
+def test_solver_options_variants(options: SolverOptions) -> None:
+    ph = Phase(
+        "move",
+        double_integrator(),
+        intervals=20,
+        duration=1.0,
+        cost=energy(),
+        start_constraints=[fix_state([0, 0])],
+        end_constraints=[fix_state([1, 0])],
+    )
+    sol = solve(transcribe(Problem([ph])), options)
+    assert sol.success
+    assert sol.cost == pytest.approx(12.0, rel=1e-2)
+    t = sol.timings
+    assert t.t_wall_total > 0 and t.nlp_jac_g > 0 and 0 < t.function_evaluation_fraction < 1
+
+
+def _synthetic_phase(name: str, nq: int, nz: int, nu: int, n: int, seed: int) -> Phase:
+    """A gait-sized nonlinear implicit DAE: M(q) a + sin terms = B u + J^T z, J a = -q."""
+    rng = np.random.default_rng(seed)
+    mq = rng.normal(size=(nq, nq))
+    jm = ca.DM(rng.normal(size=(nz, nq)))
+    bm = ca.DM(rng.normal(size=(nq, nu)))
+
+    def res(x, xd, z, u, p):
+        q, v, a = x[:nq], x[nq:], xd[nq:]
+        mass = ca.DM(np.eye(nq)) + ca.DM(mq) * ca.cos(ca.repmat(q, 1, nq) - ca.repmat(q.T, nq, 1))
+        return ca.vertcat(
+            xd[:nq] - v,
+            ca.mtimes(mass, a) + ca.sin(q) * p[0] - ca.mtimes(bm, u) - ca.mtimes(jm.T, z),
+            ca.mtimes(jm, a) + ca.mtimes(jm, q),
+        )
+
+    return Phase(
+        name,
+        dae(2 * nq, nz, nu, 1, res),
+        intervals=n,
+        duration=FreeDuration(0.1, 1.0, 0.4),
+        cost=path_fn(2 * nq, nz, nu, 1, lambda x, u, z, p: ca.sumsqr(u)),
+    )
+
+
+@pytest.mark.parametrize("graph", list(Graph))
+def test_gait_sized_build_is_fast(graph: Graph) -> None:
+    """~40 states, 30 intervals, 2 phases: the transcription builds in well under a second."""
+    a = _synthetic_phase("a", 20, 6, 14, 30, 0)
+    b = _synthetic_phase("b", 20, 8, 14, 30, 1)
+    prob = Problem(
+        [a, b],
+        [Continuity(a, b)],
+        parameters=[Parameter("k", 1, 0.1, 10, 1)],
+        periodicity=Periodicity(excluded=[0]),
+    )
+    nlp = transcribe(prob, DirectCollocation(3, Scheme.RADAU, graph))
+    assert nlp.build_time_s < 2.0
+    assert nlp.n_w == 2 * (31 * 40 + 90 * 40 + 14 * 30 + 1) + 90 * 6 + 90 * 8 + 1
+    f, g = nlp.evaluate(nlp.guess)
+    assert g.shape == (nlp.n_g,) and np.isfinite(g).all()
+
+
+def test_layout_accessors_and_guess() -> None:
+    ph = Phase(
+        "move",
+        double_integrator(1),
+        intervals=5,
+        duration=FreeDuration(0.5, 2.0, 1.0),
+        cost=energy(1),
+        x_bounds=([-1, -3], [2, 3]),
+    )
+    k = Parameter("k", 1, 0.0, 5.0, 2.0)
+    nlp = transcribe(Problem([ph], parameters=[k]), DirectCollocation(2, Scheme.LEGENDRE))
+    assert nlp.variables(ph, "x").indices.shape == (6, 2)
+    assert nlp.variables(k).indices.shape == (1,)
+    assert nlp.guess[nlp.variables(k).indices][0] == 2.0
+    assert nlp.lbx[nlp.variables(ph, "xc").indices][..., 1].min() == -3
+    nlp.set_phase_guess(ph, states=lambda t: [t, 1.0], controls=lambda t: [t], duration=1.5)
+    times = nlp.node_times(ph, Block.XC)
+    assert np.allclose(nlp.value(nlp.guess, ph, "xc")[..., 0], times)
+    assert np.allclose(nlp.value(nlp.guess, ph, "u")[:, 0], (np.arange(5) + 0.5) * 0.3)
+    with pytest.raises(ProblemDefinitionError):
+        nlp.variables(ph, "nonsense")
+    with pytest.raises(ProblemDefinitionError):
+        nlp.set_guess(ph, "x", np.zeros((3, 2)))
+
+
+def test_problem_definition_errors() -> None:
+    f = double_integrator()
+    a = Phase("a", f, intervals=4)
+    b = Phase("b", f, intervals=4)
+    with pytest.raises(ProblemDefinitionError, match="transitions"):
+        Problem([a, b])
+    with pytest.raises(ProblemDefinitionError, match="consecutive"):
+        Problem([a, b], [Continuity(b, a)])
+    with pytest.raises(ProblemDefinitionError, match="unique"):
+        Problem([a, Phase("a", f)], [Continuity(a, a)])
+    with pytest.raises(ProblemDefinitionError, match="rows"):
+        Problem([Phase("bad", dae(2, 0, 1, 0, lambda x, xd, z, u, p: xd[0]))])
+    with pytest.raises(ProblemDefinitionError, match="input"):
+        Problem([Phase("p", double_integrator(2))])  # expects 2 parameters, none declared
+    with pytest.raises(ProblemDefinitionError, match="FreeDuration"):
+        FreeDuration(1.0, 0.5)
+    with pytest.raises(ProblemDefinitionError, match="window"):
+        PathConstraint("w", energy(), 0, 1, window=(0.8, 0.2))
+    with pytest.raises(ProblemDefinitionError, match="scheme"):
+        DirectCollocation(3, "radau")  # type: ignore[arg-type]
+    with pytest.raises(ProblemDefinitionError, match="projection"):
+        Problem([a], periodicity=Periodicity(projection=np.eye(3)))
+    with pytest.raises(ProblemDefinitionError, match="total_duration"):
+        Problem([a], total_duration=2.0)
