@@ -451,11 +451,19 @@ def _lq_boundary_solution(a_mat, b_mat, e0, et, e, duration):
     sol = np.linalg.solve(np.vstack(rows), np.concatenate([e, np.zeros(2 * n)]))
     y0 = sol[: 2 * n]
 
+    def trajectory(t):
+        """(state, costate) on a uniform grid t = linspace(0, T, k) (by stepping)."""
+        step = expm(ham * (t[1] - t[0]))
+        ys = [y0]
+        for _ in t[1:]:
+            ys.append(step @ ys[-1])
+        return np.array(ys)
+
     def state(t):
-        return np.array([(expm(ham * ti) @ y0)[:n] for ti in np.atleast_1d(t)])
+        return trajectory(t)[:, :n]
 
     def control(t):
-        return np.array([-0.5 * b_mat.T @ (expm(ham * ti) @ y0)[n:] for ti in np.atleast_1d(t)])
+        return -0.5 * trajectory(t)[:, n:] @ b_mat
 
     return state, control
 
