@@ -293,6 +293,11 @@ def _parameter_vector(gp, solution) -> np.ndarray:
 def _stiffness_parameters(gp, solution) -> np.ndarray | None:
     if not gp.actuation_model.is_elastic:
         return None
+    if "stiffness" not in solution.parameters:
+        raise ProblemDefinitionError(
+            "a series-elastic gait's solution needs the parameter 'stiffness' [N m/rad]; it has "
+            f"{list(solution.parameters)}"
+        )
     return np.asarray(solution.parameters["stiffness"], dtype=float).reshape(-1)
 
 
@@ -421,11 +426,12 @@ def _resimulate(gp, solution, substeps: int) -> dict:
             xp_col, lam_col = dyn.impact(np.asarray(tr_prev.x[-1], float))
             impact_info = {
                 "impact_state_error": float(np.max(np.abs(xp_col - tr.x[0]))),
+                # None when the solution carries no impulse of this transition
                 "impact_impulse_error": float(
-                    np.max(np.abs(lam_col - solution.impulses.get(trans.name, lam_col)))
+                    np.max(np.abs(lam_col - np.asarray(solution.impulses[trans.name]).ravel()))
                 )
-                if lam_col.size
-                else 0.0,
+                if lam_col.size and trans.name in solution.impulses
+                else None,
             }
             x = x_plus
         c0 = dyn.constraint_position(x[: dyn.nq])
