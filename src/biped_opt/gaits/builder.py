@@ -66,6 +66,8 @@ class GaitOptions:
         friction: static friction coefficient mu of the ground [-].
         stiffness_bounds: bounds of the SEA stiffness k [N m/rad].
         stiffness_guess: initial guess of k [N m/rad].
+        resolution: largest omega * h allowed for the motor-spring mode, omega = sqrt(k / I_m)
+            [-]; it caps the stiffness bound at I_m (resolution / h)^2 (None: no cap).
         clearance_window: normalised time window of the swing phase in which the swing foot must
             stay at least f_h above the ground (eq. (11) vi) [-].
         min_phase_fraction: smallest fraction of T_h a phase may last [-].
@@ -77,7 +79,8 @@ class GaitOptions:
     degree: int = 3
     friction: float = 0.8
     stiffness_bounds: tuple[float, float] = (1.0, 500.0)
-    stiffness_guess: float = 60.0
+    stiffness_guess: float = 20.0
+    resolution: float | None = 1.0
     clearance_window: tuple[float, float] = (0.25, 0.75)
     min_phase_fraction: float = 0.08
     first_phase_fraction: dict = field(default_factory=lambda: {Gait.WALK: 0.8, Gait.RUN: 0.35})
@@ -404,8 +407,22 @@ def build_gait(
     parameters = []
     if b.act.is_elastic:
         klo, khi = options.stiffness_bounds
+        # Keep the motor-spring mode resolved by the mesh: omega = sqrt(k / I) with omega * h
+        # <= options.resolution on the shorter nominal interval (an unresolved SEA mode lets the
+        # optimiser exploit the discretisation; the re-simulation check then fails).
+        inertia = min(a.motor_inertia for a in robot.actuators)
+        h_nominal = min(t1_guess / n1, (T - t1_guess) / n2)
+        if inertia > 0 and options.resolution is not None:
+            khi = min(khi, inertia * (options.resolution / h_nominal) ** 2)
+        klo = min(klo, 0.5 * khi)
         parameters.append(
-            Parameter("stiffness", b.np, lower=klo, upper=khi, guess=options.stiffness_guess)
+            Parameter(
+                "stiffness",
+                b.np,
+                lower=klo,
+                upper=khi,
+                guess=min(max(options.stiffness_guess, klo), khi),
+            )
         )
     Pi = _state_permutation(robot, b.act)
     problem = Problem(

@@ -120,3 +120,44 @@ def default_guess(gp) -> GaitGuess:
     )
     q_end = mirrored(q0, L)
     return GaitGuess(t_s, T, [0.0, t_s, T], [q0, q_touch, q_end])
+
+
+def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = None) -> None:
+    """Seed a series-elastic gait problem with a solved rigid gait of the same stride and mesh.
+
+    The link trajectories, wrenches, impulses and phase durations are copied; the motors get
+    ``theta = chi + u / k`` (the spring carries the rigid joint torque) and ``dtheta = v`` on the
+    actuated joints; the motor torques are the rigid torques.  ``k`` is the problem's stiffness
+    guess unless given [N m/rad].
+    """
+    from biped_opt.ocp import Block
+
+    nlp = gp_soft.nlp
+    act = gp_soft.actuation_model
+    if not act.is_elastic:
+        raise ValueError("soft_guess_from_rigid needs a series-elastic gait problem")
+    k = float(gp_soft.options.stiffness_guess if stiffness is None else stiffness)
+    robot = gp_soft.robot
+    nq, nv = robot.model.nq, robot.model.nv
+    idx = np.asarray(robot.actuated_v_indices)
+
+    def lift(x_rigid: np.ndarray, u: np.ndarray) -> np.ndarray:
+        q, v = x_rigid[..., :nq], x_rigid[..., nq : nq + nv]
+        theta = q[..., idx] + u / k
+        return np.concatenate([q, theta, v, v[..., idx]], axis=-1)
+
+    for phase in gp_soft.phases:
+        traj = rigid_solution.phase(phase.name)
+        u = traj.u  # (N, nu)
+        u_nodes = np.vstack([u, u[-1:]])  # controls at the boundary states
+        nlp.guess[nlp.variables(phase, Block.X).indices] = lift(traj.x, u_nodes)
+        nlp.guess[nlp.variables(phase, Block.XC).indices] = lift(traj.xc, u[:, None, :])
+        nlp.guess[nlp.variables(phase, Block.U).indices] = u
+        nlp.guess[nlp.variables(phase, Block.Z).indices] = traj.z
+        dur = nlp.phase_layout(phase).duration
+        if dur is not None:
+            nlp.guess[dur.indices] = rigid_solution.durations[phase.name]
+    for name, value in rigid_solution.impulses.items():
+        nlp.guess[nlp.variables(name, Block.IMPULSE).indices] = value
+    for p in gp_soft.problem.parameters:
+        nlp.guess[nlp.variables(p, Block.PARAMETER).indices] = k
