@@ -76,7 +76,11 @@ def solve_gait(
         }
         if rigid_sol.success:
             soft_guess_from_rigid(gp, rigid_sol)
-    solution = solve(gp.nlp, solver, initial_guess=seed)
+    if seed is not None and list(map(tuple, seed.signature)) == gp.nlp.signature():
+        # same layout (a neighbouring speed or clearance): primal and dual warm start
+        solution = solve(gp.nlp, solver, warm_start=seed)
+    else:
+        solution = solve(gp.nlp, solver, initial_guess=seed)
     meta = describe_solution(gp, solution)
     meta["build_time_s"] = build_s
     meta["wall_time_s"] = time.perf_counter() - t_start

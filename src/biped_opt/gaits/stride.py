@@ -2,8 +2,10 @@
 
 The step length is tied to the speed by the law ``sigma = alpha * v_hat**beta`` where
 ``sigma = L / l`` is the step length normalised by the leg length and
-``v_hat = L / (T_h * sqrt(l / g))`` is the normalised forward speed.  With the dimensional speed
-``v = L / T_h`` [m/s] this gives ``v_hat = v / sqrt(g * l)``, hence ``L`` and ``T_h`` directly.
+``v_hat = L / (T_h * sqrt(l / g))`` is the normalised forward speed, read with L normalised by l
+and T_h by sqrt(l/g) so that it is dimensionless (the paper's formula as printed is not).  With the
+dimensional speed ``v = L / T_h`` [m/s] this gives ``v_hat = v / sqrt(g * l)`` (a Froude speed),
+hence ``L`` and ``T_h`` directly.
 """
 
 from __future__ import annotations
@@ -51,8 +53,10 @@ class Stride:
 
     @property
     def normalised_speed(self) -> float:
-        """Normalised speed v_hat = L / (T_h sqrt(l/g)) [-] (eq. (14))."""
-        return self.step_length / (self.half_period * math.sqrt(self.leg_length / GRAVITY))
+        """Normalised speed v_hat = (L / l) / (T_h / sqrt(l/g)) [-] (eq. (14))."""
+        return (self.step_length / self.leg_length) / (
+            self.half_period / math.sqrt(self.leg_length / GRAVITY)
+        )
 
 
 def stride_from_speed(

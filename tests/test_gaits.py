@@ -1,0 +1,174 @@
+"""Gait builders, the solve API, results files and the solve/play commands."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from biped_opt.cli import main
+from biped_opt.errors import ProblemDefinitionError, ResultFileError
+from biped_opt.gaits.builder import GaitOptions, build_gait
+from biped_opt.gaits.solve import GaitRequest, solve_gait
+from biped_opt.gaits.stride import GRAVITY, STRIDE_LAW, Gait, stride_from_speed
+from biped_opt.model import load_robot
+from biped_opt.ocp import Block
+from biped_opt.results import REQUIRED_KEYS, GaitResult
+
+SMALL = GaitOptions(intervals=(10, 4), backend="builtin")
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("softlegs")
+
+
+@pytest.fixture(scope="module")
+def rigid_walk(robot):
+    return solve_gait(robot, GaitRequest("walk", "rigid", 0.4, 0.01), SMALL)
+
+
+@pytest.mark.parametrize("gait", ["walk", "run"])
+@pytest.mark.parametrize("speed", [0.1, 0.4, 1.0])
+def test_stride_law_eq14(gait, speed):
+    leg = 0.34
+    s = stride_from_speed(gait, speed, 0.01, leg)
+    alpha, beta = STRIDE_LAW[Gait(gait)]
+    # eq. (14) with L normalised by l and T_h by sqrt(l / g): a dimensionless speed
+    v_hat = (s.step_length / leg) / (s.half_period / math.sqrt(leg / GRAVITY))
+    assert math.isclose(s.step_length / leg, alpha * v_hat**beta, rel_tol=1e-12)
+    assert math.isclose(s.step_length / s.half_period, speed, rel_tol=1e-12)
+    assert math.isclose(s.normalised_speed, v_hat, rel_tol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (("hop", 0.4, 0.0, 0.3), "walk, run"),
+        (("walk", -1.0, 0.0, 0.3), "positive"),
+        (("walk", 0.4, -0.1, 0.3), ">= 0"),
+    ],
+)
+def test_stride_bad_input(args, words):
+    with pytest.raises(ProblemDefinitionError, match=words):
+        stride_from_speed(*args)
+
+
+def test_bad_actuation_is_named(robot):
+    with pytest.raises(ProblemDefinitionError, match="rigid"):
+        build_gait(robot, "walk", "springy", 0.4, 0.01, SMALL)
+
+
+@pytest.mark.parametrize("gait", ["walk", "run"])
+def test_guess_satisfies_start_constraints_and_projection(robot, gait):
+    gp = build_gait(robot, gait, "soft", 0.4, 0.01, SMALL)
+    nlp = gp.nlp
+    # the key postures put the feet and the four-bar loops exactly where the start asks
+    # (position rows; the interpolated velocities are not made consistent)
+    x0 = nlp.value(nlp.guess, gp.phases[0], Block.X)[0]
+    bc = gp.phases[0].start_constraints[0]
+    residual = np.array(bc.function(x0, np.zeros(3))).ravel() - np.asarray(bc.lower).ravel()
+    n_pos = 7 if gait == "walk" else 1
+    np.testing.assert_allclose(residual[:n_pos], 0.0, atol=1e-8)
+    Z = gp.problem.periodicity.projection
+    # Z is orthonormal and drops exactly the invariant directions that hold at both ends:
+    # walking: stance foot (z, pitch, 3 velocities) + 2 loops x (2 positions + 2 velocities);
+    # running: the loops only.
+    dropped = 13 if gait == "walk" else 8
+    nx = gp.actuation_model.nx
+    assert Z.shape == (nx - 1, nx - 1 - dropped)
+    np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-10)
+    # the state permutation is an involution that swaps the legs
+    P = gp.state_permutation
+    np.testing.assert_allclose(P @ P, np.eye(nx))
+    # k is a decision variable with the tied left/right layout (3 pairs)
+    assert nlp.variables(gp.problem.parameters[0], Block.PARAMETER).size == 3
+
+
+def test_stiffness_bound_follows_mesh_resolution(robot):
+    coarse = build_gait(robot, "walk", "soft", 0.4, 0.01, GaitOptions(intervals=(8, 4)))
+    fine = build_gait(robot, "walk", "soft", 0.4, 0.01, GaitOptions(intervals=(32, 8)))
+    k_coarse = coarse.problem.parameters[0].arrays()[1][0]
+    k_fine = fine.problem.parameters[0].arrays()[1][0]
+    # omega h <= 1 with omega = sqrt(k / I): the bound scales with 1 / h^2
+    assert k_fine == pytest.approx(k_coarse * 4.0, rel=1e-9) or k_fine == 500.0
+
+
+def test_rigid_walk_converges_and_verifies(rigid_walk):
+    r = rigid_walk
+    assert r.success, (r.status, r.meta["ipopt_status"])
+    assert r.meta["stiffness"] is None
+    assert 0.0 < r.cot < 5.0
+    assert 0.0 < r.meta["switch_time"] < r.half_period
+    assert r.meta["max_constraint_violation"] < 1e-6
+    v = r.meta["verification"]
+    assert v["resim_drift_local"] < 1e-3
+    assert v["impact_state_error"] < 1e-6
+    # the half cycle ends where the symmetric image of its start is (periodicity, eq. (6))
+    t = np.array([0.0, r.half_period])
+    s = r.sample(t)
+    P = np.array(r.meta["permutation_q"])
+    q0, qT = s["q"][0], s["q"][1]
+    np.testing.assert_allclose((P @ qT)[1:], q0[1:], atol=1e-6)
+    assert qT[0] - q0[0] == pytest.approx(r.meta["step_length"], abs=1e-6)
+
+
+def test_result_round_trip(rigid_walk, tmp_path):
+    rigid_walk.save(tmp_path / "res")
+    back = GaitResult.load(tmp_path / "res")
+    for key in REQUIRED_KEYS:
+        assert back.meta[key] == rigid_walk.meta[key]
+    t = np.linspace(0.0, rigid_walk.half_period, 17)
+    np.testing.assert_allclose(back.sample(t)["x"], rigid_walk.sample(t)["x"])
+    np.testing.assert_allclose(back.sample(t)["u"], rigid_walk.sample(t)["u"])
+
+
+def test_result_load_errors(tmp_path):
+    with pytest.raises(ResultFileError, match="result.json"):
+        GaitResult.load(tmp_path)
+    (tmp_path / "result.json").write_text("{not json")
+    (tmp_path / "result.npz").write_bytes(b"")
+    with pytest.raises(ResultFileError, match="not valid JSON"):
+        GaitResult.load(tmp_path)
+
+
+def test_warm_start_from_neighbour_is_cheaper(robot, rigid_walk):
+    near = solve_gait(
+        robot, GaitRequest("walk", "rigid", 0.42, 0.01), SMALL, warm_start=rigid_walk, verify=False
+    )
+    assert near.success
+    assert near.meta["iterations"] < rigid_walk.meta["iterations"]
+
+
+def test_solve_and_play_commands(tmp_path):
+    out = tmp_path / "walk"
+    code = main(
+        [
+            "solve",
+            "--actuation",
+            "rigid",
+            "--intervals",
+            "10",
+            "4",
+            "--backend",
+            "builtin",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    meta = json.loads((out / "result.json").read_text())
+    for key in REQUIRED_KEYS:
+        assert key in meta
+    assert meta["status"] == "optimal" or meta["status"] == "acceptable"
+    assert meta["gait"] == "walk" and meta["actuation"] == "rigid"
+    html = tmp_path / "walk.html"
+    assert main(["play", str(out), "--html", str(html)]) == 0
+    assert html.stat().st_size > 10_000
+
+
+def test_solve_command_reports_bad_input(capsys):
+    assert main(["solve", "--speed", "-1"]) == 2
+    assert "speed" in capsys.readouterr().err
