@@ -172,3 +172,36 @@ def test_solve_and_play_commands(tmp_path):
 def test_solve_command_reports_bad_input(capsys):
     assert main(["solve", "--speed", "-1"]) == 2
     assert "speed" in capsys.readouterr().err
+
+
+def test_custom_point_foot_urdf_walks(tmp_path):
+    """A robot that is not SoftLegs (point feet, no left/right names) solves a walking gait."""
+    from pathlib import Path
+
+    urdf = Path(__file__).parent / "data" / "pointfoot_biped.urdf"
+    out = tmp_path / "custom"
+    args = [
+        "solve",
+        "--robot",
+        str(urdf),
+        "--foot",
+        "left=foot_a",
+        "--foot",
+        "right=foot_b",
+        "--pair",
+        "hip_a:hip_b",
+        "--pair",
+        "knee_a:knee_b",
+        "--actuation",
+        "rigid",
+        "--backend",
+        "builtin",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    back = GaitResult.load(out)
+    assert back.success
+    assert back.meta["robot"] == "pointfoot_biped"
+    assert back.meta["verification"]["resim_drift_local"] < 1e-2
+    assert back.meta["phases"][1]["contacts"] == ["left", "right"]
