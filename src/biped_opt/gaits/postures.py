@@ -8,15 +8,14 @@ robot's reference configuration.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 from scipy.optimize import least_squares
 
 from biped_opt.errors import ProblemDefinitionError
+from biped_opt.model.planar import frame_planar_pose, loop_residual
 
 
 @dataclass(frozen=True)
@@ -26,19 +25,6 @@ class FootTarget:
     x: float
     z: float
     pitch: float | None = 0.0
-
-
-def planar_pose(model: pin.Model, data: pin.Data, frame_id: int) -> np.ndarray:
-    """(x, z, pitch) of a frame after ``framesForwardKinematics`` [m, m, rad]."""
-    placement = data.oMf[frame_id]
-    rotation = placement.rotation
-    return np.array(
-        [
-            placement.translation[0],
-            placement.translation[2],
-            math.atan2(rotation[0, 2], rotation[0, 0]),
-        ]
-    )
 
 
 def solve_posture(
@@ -72,20 +58,15 @@ def solve_posture(
             f"no foot named {sorted(unknown)}; the robot's feet are {sorted(feet)}"
         )
     q0 = np.array(robot.q_reference() if q_start is None else q_start, dtype=float)
-    foot_ids = {name: model.getFrameId(feet[name].frame) for name in targets}
-    loop_ids = [(model.getFrameId(lp.frame_a), model.getFrameId(lp.frame_b)) for lp in robot.loops]
 
     def residual(q: np.ndarray, weight: float = 1.0) -> np.ndarray:
-        pin.framesForwardKinematics(model, data, q)
         rows: list[float] = []
         for name, target in targets.items():
-            pose = planar_pose(model, data, foot_ids[name])
+            pose = frame_planar_pose(model, data, q, feet[name].frame)
             rows += [pose[0] - target.x, pose[1] - target.z]
             if target.pitch is not None and feet[name].kind == "flat":
                 rows.append(pose[2] - target.pitch)
-        for ida, idb in loop_ids:
-            d = data.oMf[idb].translation - data.oMf[ida].translation
-            rows += [d[0], d[2]]
+        rows += list(loop_residual(robot, q))
         rows.append(10.0 * (q[2] - base_pitch))
         hard = weight * np.asarray(rows)
         return np.concatenate([hard, regularisation * (q[3:] - q0[3:])])
