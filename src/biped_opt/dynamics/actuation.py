@@ -14,6 +14,7 @@ State layouts:
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import casadi as ca
@@ -34,7 +35,7 @@ class StateSplit:
     dtheta: SX | None
 
 
-class Actuation:
+class Actuation(ABC):
     """Common part of the actuation models (not instantiated directly)."""
 
     kind: str = ""
@@ -83,20 +84,21 @@ class Actuation:
     # ---- layout ------------------------------------------------------------------------------
 
     @property
+    @abstractmethod
     def nx(self) -> int:
-        raise NotImplementedError
+        """Number of states."""
 
     @property
     def is_elastic(self) -> bool:
         return self.kind == "sea"
 
+    @abstractmethod
     def split(self, x: SX) -> StateSplit:
         """Split a state (or a state derivative, same layout) into its blocks."""
-        raise NotImplementedError
 
+    @abstractmethod
     def join(self, q: SX, v: SX, theta: SX | None = None, dtheta: SX | None = None) -> SX:
         """Inverse of :meth:`split`."""
-        raise NotImplementedError
 
     def chi(self, q: SX) -> SX:
         """Positions of the actuated joints chi [rad] (paper section 2.1)."""
@@ -120,8 +122,9 @@ class Actuation:
         """Inertia added to the diagonal of M on each dof (nv,) [kg m^2]."""
         return np.zeros(self.nv)
 
+    @abstractmethod
     def state_names(self) -> list[str]:
-        raise NotImplementedError
+        """Names of the state entries."""
 
 
 class RigidActuation(Actuation):
