@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -733,3 +735,23 @@ def test_problem_definition_errors() -> None:
         Problem([a], periodicity=Periodicity(projection=np.eye(3)))
     with pytest.raises(ProblemDefinitionError, match="total_duration"):
         Problem([a], total_duration=2.0)
+
+
+def test_constraint_scaling_keeps_solution_and_unscaled_duals() -> None:
+    """Row equilibration changes what IPOPT sees, not the answer: same optimum, same impulse,
+    and the reported multipliers are those of the unscaled constraints (KKT stationarity)."""
+    from biped_opt.ocp.solver import row_scaling
+
+    e, apex, mass = 0.8, 0.5, 2.0
+    _, nlp_a, impact = _bouncing_ball(e, apex, mass, DirectCollocation(3, Scheme.RADAU))
+    _, nlp_b, _ = _bouncing_ball(e, apex, mass, DirectCollocation(3, Scheme.RADAU))
+    plain = solve(nlp_a, OPTS)
+    scaled = solve(nlp_b, dataclasses.replace(OPTS, constraint_scaling=True))
+    assert plain.success and scaled.success
+    scale = row_scaling(nlp_b, nlp_b.guess)
+    assert not np.allclose(scale, 1.0)  # the rows really were rescaled
+    assert scaled.parameters["h0"][0] == pytest.approx(plain.parameters["h0"][0], rel=1e-7)
+    assert scaled.impulses[impact.label][0] == pytest.approx(
+        plain.impulses[impact.label][0], rel=1e-7
+    )
+    np.testing.assert_allclose(scaled.lam_g, plain.lam_g, rtol=1e-5, atol=1e-7)

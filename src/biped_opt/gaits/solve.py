@@ -29,7 +29,12 @@ class GaitRequest:
     clearance: float = 0.01
 
 
-DEFAULT_SOLVER = SolverOptions(max_iter=1500, tol=1e-6, acceptable_tol=1e-4)
+DEFAULT_SOLVER = SolverOptions(
+    max_iter=1500, tol=1e-6, acceptable_tol=1e-4, constraint_scaling=True, objective_scaling=100.0
+)
+"""IPOPT settings of gait solves: row-equilibrated constraints and a CoT scaled by 100 (the
+cost of eq. (7) is O(0.1-1) while the constraint rows are O(1) after equilibration; measured on
+SoftLegs soft walking (10, 4): 126 iterations instead of MAX_ITER at 1500 without scaling)."""
 
 
 def solve_gait(

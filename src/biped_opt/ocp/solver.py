@@ -31,6 +31,10 @@ class SolverOptions:
 
     The ``warm_start_*`` values are used only when :func:`solve` gets dual values to start
     from (IPOPT's ``warm_start_init_point``).
+
+    ``constraint_scaling`` equilibrates the rows of g at the first start point of the NLP (see
+    :func:`row_scaling`; the duals a Solution reports are those of the unscaled g);
+    ``objective_scaling`` is IPOPT's ``obj_scaling_factor``.
     """
 
     linear_solver: Literal["mumps", "spral"] = "mumps"
@@ -47,6 +51,8 @@ class SolverOptions:
     warm_start_mult_bound_push: float = 1e-9
     max_wall_time: float | None = None
     expand: bool = True
+    constraint_scaling: bool = False
+    objective_scaling: float = 1.0
     extra: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
@@ -72,6 +78,7 @@ class SolverOptions:
             "print_level": int(self.print_level),
             "hessian_approximation": self.hessian.value,
             "mu_init": float(self.mu_init),
+            "obj_scaling_factor": float(self.objective_scaling),
             "sb": "yes",
         }
         if self.max_wall_time is not None:
@@ -90,10 +97,26 @@ class SolverOptions:
         return opts
 
 
-def _solver(nlp: NLP, options: SolverOptions, warm: bool) -> tuple[ca.Function, float]:
+def row_scaling(nlp: NLP, w: np.ndarray) -> np.ndarray:
+    """Row equilibration of the constraints: ``D_i = 1 / ||dg_i/dw||`` at ``w`` (clipped to
+    [1e-6, 1e3]; 1 for empty rows).  Scaling the rows of ``g`` changes neither the feasible set
+    nor the optimum, only the conditioning IPOPT sees."""
+    jac = ca.Function("jac_g_scaling", [nlp.w], [ca.jacobian(nlp.g, nlp.w)])
+    J = jac(np.asarray(w, dtype=float)).sparse().tocsr()
+    norms = np.sqrt(np.asarray(J.multiply(J).sum(axis=1)).ravel())
+    scale = np.ones(nlp.n_g)
+    nz = norms > 0
+    scale[nz] = 1.0 / np.clip(norms[nz], 1e-3, 1e6)
+    return scale
+
+
+def _solver(
+    nlp: NLP, options: SolverOptions, warm: bool, x0: np.ndarray
+) -> tuple[ca.Function, np.ndarray, float]:
     key = (options, warm)
     if key in nlp._solvers:
-        return nlp._solvers[key], 0.0
+        solver, scale = nlp._solvers[key]
+        return solver, scale, 0.0
     t0 = time.perf_counter()
     opts = {
         "ipopt": options.ipopt(warm),
@@ -102,12 +125,21 @@ def _solver(nlp: NLP, options: SolverOptions, warm: bool) -> tuple[ca.Function, 
         "error_on_fail": False,
         "expand": bool(options.expand),
     }
+    if options.constraint_scaling and nlp.n_g:
+        scale = getattr(nlp, "_row_scale", None)
+        if scale is None:
+            scale = row_scaling(nlp, x0)
+            nlp._row_scale = scale
+        g = nlp.g * ca.DM(scale)
+    else:
+        scale = np.ones(nlp.n_g)
+        g = nlp.g
     try:
-        solver = ca.nlpsol("ipopt_solver", "ipopt", {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
+        solver = ca.nlpsol("ipopt_solver", "ipopt", {"x": nlp.w, "f": nlp.f, "g": g}, opts)
     except RuntimeError as exc:
         raise SolverError(f"could not create the IPOPT solver: {exc}") from None
-    nlp._solvers[key] = solver
-    return solver, time.perf_counter() - t0
+    nlp._solvers[key] = (solver, scale)
+    return solver, scale, time.perf_counter() - t0
 
 
 def guess_from_solution(nlp: NLP, solution: Solution) -> np.ndarray:
@@ -240,10 +272,12 @@ def solve(
         lam_x0, lam_g0 = warm_start.lam_x, warm_start.lam_g
     warm = lam_x0 is not None and lam_g0 is not None
     x0 = np.clip(x0, nlp.lbx, nlp.ubx)
-    solver, setup = _solver(nlp, options, warm)
-    args: dict[str, Any] = dict(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    solver, scale, setup = _solver(nlp, options, warm, x0)
+    args: dict[str, Any] = dict(
+        x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg * scale, ubg=nlp.ubg * scale
+    )
     if warm:
-        args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0) / scale)
     t0 = time.perf_counter()
     try:
         res = solver(**args)
@@ -278,7 +312,7 @@ def solve(
         nlp,
         w,
         np.asarray(res["lam_x"], dtype=float).reshape(-1),
-        np.asarray(res["lam_g"], dtype=float).reshape(-1),
+        np.asarray(res["lam_g"], dtype=float).reshape(-1) * scale,
         Status.from_ipopt(rs),
         rs,
         int(st.get("iter_count", 0)),
