@@ -87,13 +87,27 @@ def test_guess_satisfies_start_constraints_and_projection(robot, gait):
     assert nlp.variables(gp.problem.parameters[0], Block.PARAMETER).size == 3
 
 
-def test_stiffness_bound_follows_mesh_resolution(robot):
-    coarse = build_gait(robot, "walk", "soft", 0.4, 0.01, GaitOptions(intervals=(8, 4)))
-    fine = build_gait(robot, "walk", "soft", 0.4, 0.01, GaitOptions(intervals=(32, 8)))
-    k_coarse = coarse.problem.parameters[0].arrays()[1][0]
-    k_fine = fine.problem.parameters[0].arrays()[1][0]
-    # omega h <= 1 with omega = sqrt(k / I): the bound scales with 1 / h^2
-    assert k_fine == pytest.approx(k_coarse * 4.0, rel=1e-9) or k_fine == 500.0
+def test_stiffness_bound_keeps_spring_modes_resolved(robot):
+    """The k cap puts each joint's motor-spring mode at omega h = 1 on the longest interval."""
+    from biped_opt.gaits.builder import link_inertias
+
+    I_m = np.array([a.motor_inertia for a in robot.actuators])
+    I_l = link_inertias(robot)
+    assert np.all(I_l > 0)
+    # the ankle drives only the foot through the four-bar: far less inertia than the hip
+    assert I_l[2] < 0.1 * I_l[0]
+    for intervals in [(8, 4), (32, 8)]:
+        opts = GaitOptions(intervals=intervals, stiffness_bounds=(1e-3, 1e6))
+        gp = build_gait(robot, "walk", "soft", 0.4, 0.01, opts)
+        k_max = gp.problem.parameters[0].arrays()[1]
+        T = gp.stride.half_period
+        t1 = opts.first_phase_fraction[gp.gait] * T
+        h = max(t1 / intervals[0], (T - t1) / intervals[1])
+        P = np.asarray(gp.actuation_model.parameter_map)
+        for i in range(P.shape[1]):
+            joints = P[:, i] > 0
+            omega = np.sqrt(k_max[i] * (1 / I_m[joints] + 1 / I_l[joints]))
+            assert omega.max() * h == pytest.approx(1.0, rel=1e-9)
 
 
 def test_rigid_walk_converges_and_verifies(rigid_walk):

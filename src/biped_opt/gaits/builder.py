@@ -407,21 +407,22 @@ def build_gait(
     parameters = []
     if b.act.is_elastic:
         klo, khi = options.stiffness_bounds
-        # Keep the motor-spring mode resolved by the mesh: omega = sqrt(k / I) with omega * h
-        # <= options.resolution on the shorter nominal interval (an unresolved SEA mode lets the
-        # optimiser exploit the discretisation; the re-simulation check then fails).
-        inertia = min(a.motor_inertia for a in robot.actuators)
-        h_nominal = min(t1_guess / n1, (T - t1_guess) / n2)
-        if inertia > 0 and options.resolution is not None:
-            khi = min(khi, inertia * (options.resolution / h_nominal) ** 2)
-        klo = min(klo, 0.5 * khi)
+        khi = np.full(b.np, float(khi))
+        if options.resolution is not None:
+            khi = np.minimum(
+                khi,
+                _resolved_stiffness(
+                    robot, b.act, options.resolution, max(t1_guess / n1, (T - t1_guess) / n2)
+                ),
+            )
+        klo = np.minimum(np.full(b.np, float(klo)), 0.5 * khi)
         parameters.append(
             Parameter(
                 "stiffness",
                 b.np,
                 lower=klo,
                 upper=khi,
-                guess=min(max(options.stiffness_guess, klo), khi),
+                guess=np.clip(options.stiffness_guess, klo, khi),
             )
         )
     Pi = _state_permutation(robot, b.act)
@@ -456,6 +457,46 @@ def build_gait(
     gp.nlp = transcribe(problem, DirectCollocation(degree=options.degree))
     guess.apply(gp)
     return gp
+
+
+def link_inertias(robot) -> np.ndarray:
+    """Link-side inertia seen by each actuated joint at the reference posture [kg m^2].
+
+    The kinetic energy of a unit rate of the joint with the floating base and the other actuated
+    joints held, the passive joints following the loop closures: ``v^T M v``.
+    """
+    from biped_opt.model.planar import loop_jacobian
+
+    model = robot.model
+    data = model.createData()
+    q = robot.q_reference()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    act_v = [int(i) for i in robot.actuated_v_indices]
+    passive = [robot.joint_v_index(j) for j in robot.passive_joints]
+    Jl = loop_jacobian(robot, q) if robot.loops else np.zeros((0, model.nv))
+    out = []
+    for j in act_v:
+        v = np.zeros(model.nv)
+        v[j] = 1.0
+        if passive and Jl.shape[0]:
+            v[passive] = np.linalg.lstsq(Jl[:, passive], -Jl[:, j], rcond=None)[0]
+        out.append(float(v @ M @ v))
+    return np.array(out)
+
+
+def _resolved_stiffness(robot, act, resolution: float, h: float) -> np.ndarray:
+    """Largest stiffness per parameter that keeps every joint's spring mode resolved [N m/rad].
+
+    The spring between motor inertia I_m and link inertia I_l oscillates at
+    ``omega^2 = k (1/I_m + 1/I_l)``; ``omega h <= resolution`` on an interval of length h [s].
+    """
+    I_m = np.array([a.motor_inertia for a in robot.actuators], dtype=float)
+    I_l = link_inertias(robot)
+    inv = np.where(I_m > 0, 1.0 / np.maximum(I_m, 1e-12), 0.0) + 1.0 / np.maximum(I_l, 1e-12)
+    k_joint = (resolution / h) ** 2 / inv
+    P = np.asarray(act.parameter_map)
+    return np.array([k_joint[P[:, i] > 0].min() for i in range(P.shape[1])])
 
 
 def _periodicity_projection(
