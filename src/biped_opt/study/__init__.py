@@ -17,11 +17,25 @@ from biped_opt.study.analysis import (
     walk_to_run_speed,
 )
 from biped_opt.study.grid import Case, build_grid, chains, default_grid, speed_range
+from biped_opt.study.runner import (
+    GAIT_PAYLOAD,
+    CaseSolver,
+    StudySettings,
+    load_case_result,
+    run_study,
+    solve_case,
+)
 from biped_opt.study.sweep import PICKLE_PAYLOAD, CaseResult, PayloadIO, run_sweep
 from biped_opt.study.table import CONVERGED_STATUSES, Table
 
 __all__ = [
     "CONVERGED_STATUSES",
+    "GAIT_PAYLOAD",
+    "CaseSolver",
+    "StudySettings",
+    "load_case_result",
+    "run_study",
+    "solve_case",
     "PICKLE_PAYLOAD",
     "Case",
     "CaseResult",

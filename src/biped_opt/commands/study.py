@@ -1,0 +1,171 @@
+"""Run the paper's study: optimal gaits over gait x actuation x speed x clearance.
+
+Grid (section 3.2 of the paper): walking at 0.1-0.6 m/s and running at 0.1-1.0 m/s in steps of
+0.05 m/s, swing-foot clearances f_h in {0, 0.01, 0.02, 0.03} m, rigid and soft (series-elastic)
+actuation: 240 cases.  --quick runs a coarse grid (0.2, 0.4, 0.6 m/s for both gaits,
+f_h = 0.01 m, rigid and soft: 12 cases).  --gaits, --actuations and --clearances replace the
+grid's lists; --speeds gives the speeds of every selected gait.  Soft cases take minutes each.
+
+Cases of the same gait, actuation and clearance form a chain along the speed: each case is
+warm-started from the previous converged one (and retried from the default guess when that
+fails).  Chains run in parallel on --workers local processes, or on a Dask cluster with
+--scheduler ADDRESS (the cluster must share DIR).
+
+Resume: every case is written to DIR/cases/<case id>.json as soon as it finishes (failed ones
+too, with their status).  Running the same command on the same DIR again skips finished cases,
+so an interrupted study (Ctrl-C, a killed job) loses nothing that had finished.  DIR keeps the
+solve settings of its first run (settings.json); resuming with other --intervals, --max-iter,
+--degree or robot options is refused.
+
+Outputs in DIR:
+  summary.csv        one row per case: status, CoT, stiffness per joint, K_zz, iterations, time
+  study.json         v_wr_rigid, v_wr_soft, v_rs [m/s or null], max_walk_saving [0-1],
+                     max_walk_saving_speed [m/s], rigid_run_speeds, soft_run_speeds, cases,
+                     converged, wall_time_s, figures, ...
+  figures/           Figs. 4-8 of the paper as PNG and PDF, each when its data exist
+  REPORT.md          our numbers beside the paper's, convergence, differences explained
+  results/<case id>/ each solved gait (result.json + result.npz; `biped-opt play` reads it)
+
+The exit status is 0 when the study ran (whatever the cases' statuses), 130 on Ctrl-C.
+
+examples:
+  biped-opt study --out study --quick --actuations rigid --workers 2
+  biped-opt study --out study --gaits walk --speeds 0.3 0.4 --clearances 0.01 --intervals 10 4
+  biped-opt study --out study --scheduler tcp://10.0.0.5:8786
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from biped_opt.gaits.solve import DEFAULT_SOLVER
+from biped_opt.model.cli_options import add_robot_arguments
+from biped_opt.study.grid import ACTUATIONS, GAITS, build_grid, default_grid
+
+NAME = "study"
+HELP = "run the paper's study (resumable): summary.csv, study.json, figures/, REPORT.md"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``biped-opt study``."""
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="study folder")
+    parser.add_argument(
+        "--quick", action="store_true", help="coarse grid: 0.2, 0.4, 0.6 m/s, f_h = 0.01 m"
+    )
+    parser.add_argument("--gaits", nargs="+", choices=GAITS, default=None)
+    parser.add_argument("--actuations", nargs="+", choices=ACTUATIONS, default=None)
+    parser.add_argument(
+        "--speeds", nargs="+", type=float, default=None, help="forward speeds [m/s] of every gait"
+    )
+    parser.add_argument(
+        "--clearances", nargs="+", type=float, default=None, help="swing-foot clearances f_h [m]"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: CPU count)"
+    )
+    parser.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address"
+    )
+    parser.add_argument(
+        "--intervals",
+        type=int,
+        nargs=2,
+        default=None,
+        metavar=("N1", "N2"),
+        help="collocation intervals of the two phases (default: walk 16 6, run 8 14)",
+    )
+    parser.add_argument("--degree", type=int, default=3, help="collocation degree c")
+    parser.add_argument("--max-iter", type=int, default=DEFAULT_SOLVER.max_iter)
+    parser.add_argument(
+        "--backend",
+        choices=("auto", "pinocchio", "builtin"),
+        default="auto",
+        help="symbolic dynamics backend",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_robot_arguments(parser, positional=False)
+
+
+def _cases(args: argparse.Namespace):
+    if args.speeds is None:
+        return default_grid(
+            robot=args.robot,
+            quick=args.quick,
+            gaits=args.gaits,
+            actuations=args.actuations,
+            clearances=args.clearances,
+        )
+    grid = default_grid(robot=args.robot, quick=args.quick)  # for the default lists only
+    return build_grid(
+        gaits=args.gaits or sorted({c.gait for c in grid}, key=GAITS.index),
+        actuations=args.actuations or sorted({c.actuation for c in grid}, key=ACTUATIONS.index),
+        speeds=args.speeds,
+        clearances=args.clearances
+        if args.clearances is not None
+        else sorted({c.clearance for c in grid}),
+        robot=args.robot,
+    )
+
+
+def _speed(x) -> str:
+    return "null" if x is None else f"{x:.3f} m/s"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run or resume the study, then print the report path and the headline numbers."""
+    from biped_opt.study.runner import StudySettings, run_study
+    from biped_opt.study.sweep import finished_cases
+
+    cases = _cases(args)
+    settings = StudySettings(
+        robot=args.robot,
+        feet=tuple(args.foot or ()),
+        pairs=tuple(args.pair or ()),
+        sagittal=args.sagittal,
+        intervals=tuple(args.intervals) if args.intervals else None,
+        degree=args.degree,
+        max_iter=args.max_iter,
+        backend=args.backend,
+    )
+    done = len(finished_cases(args.out, cases))
+    print(
+        f"study in {args.out}: {len(cases)} cases ({done} already finished, "
+        f"{len(cases) - done} to solve)",
+        flush=True,
+    )
+    try:
+        study = run_study(
+            args.out,
+            cases,
+            settings,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        kept = len(finished_cases(args.out, cases))
+        print(
+            f"interrupted: {kept} of {len(cases)} cases are finished and kept in "
+            f"{args.out / 'cases'}; run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    saving = study["max_walk_saving"]
+    print(f"converged {study['converged']} of {study['cases']} cases")
+    print(f"v_wr rigid: {_speed(study['v_wr_rigid'])}   (paper 0.44 m/s)")
+    print(f"v_wr soft:  {_speed(study['v_wr_soft'])}   (paper 0.38 m/s)")
+    print(f"v_RS:       {_speed(study['v_rs'])}   (paper 0.15 m/s)")
+    if saving is None:
+        print("max soft walking saving: null (no common rigid/soft walking speed)")
+    else:
+        print(
+            f"max soft walking saving: {100 * saving:.1f} % at "
+            f"{study['max_walk_saving_speed']:.3f} m/s   (paper 38 % at 0.55 m/s)"
+        )
+    print(f"rigid running converged at: {study['rigid_run_speeds']} m/s")
+    print(f"soft running converged at:  {study['soft_run_speeds']} m/s")
+    print(f"wall time {study['wall_time_s']:.1f} s")
+    print(f"report: {study['report']}")
+    return 0
