@@ -1,0 +1,200 @@
+"""`biped-opt study` end to end on a small rigid walking study (two speeds, mesh (10, 4)).
+
+The study is solved once per module (about 20 s); the tests read its outputs, resume it and
+check that nothing is solved again, recompute the cost of transport of eq. (7) from the saved
+trajectories, and record a case that IPOPT cannot finish in one iteration.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from biped_opt import load_robot
+from biped_opt.cli import main
+from biped_opt.study import Case, StudySettings, load_case_result, run_study
+from biped_opt.study.report import PAPER
+from biped_opt.study.sweep import case_path
+
+SPEEDS = (0.3, 0.4)
+ARGS = [
+    "--gaits",
+    "walk",
+    "--actuations",
+    "rigid",
+    "--speeds",
+    *map(str, SPEEDS),
+    "--clearances",
+    "0.01",
+    "--intervals",
+    "10",
+    "4",
+    "--workers",
+    "1",
+    "--no-progress",
+]
+CASE_IDS = [f"walk-rigid-v{v:.3f}-f0.010" for v in SPEEDS]
+
+
+def _run_cli(out: Path, extra: list[str] | None = None) -> tuple[int, str, str]:
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main(["study", "--out", str(out), *ARGS, *(extra or [])])
+    return code, stdout.getvalue(), stderr.getvalue()
+
+
+@pytest.fixture(scope="module")
+def study_dir(tmp_path_factory) -> tuple[Path, str]:
+    out = tmp_path_factory.mktemp("study")
+    code, stdout, stderr = _run_cli(out)
+    assert code == 0, stderr
+    return out, stdout
+
+
+def _snapshot(out: Path) -> dict[str, tuple[bytes, int]]:
+    files = [*(out / "cases").iterdir(), *(out / "results").rglob("*")]
+    return {
+        str(p.relative_to(out)): (p.read_bytes(), p.stat().st_mtime_ns)
+        for p in files
+        if p.is_file()
+    }
+
+
+def test_summary_csv_has_one_converged_row_per_case(study_dir):
+    out, _ = study_dir
+    df = pd.read_csv(out / "summary.csv")
+    assert list(df["case_id"]) == CASE_IDS
+    assert set(df["status"]) == {"optimal"}
+    assert np.allclose(df["speed"], SPEEDS) and np.allclose(df["clearance"], 0.01)
+    assert (df["cot"] > 0).all() and (df["iterations"] > 0).all()
+    # rigid actuation: no stiffness and no K_zz
+    assert not [c for c in df.columns if c.startswith("k_")]
+    assert df["kzz_mean"].isna().all()
+    # continuation: the second speed was warm-started from the first
+    assert df["warm_start_from"].iloc[1] == CASE_IDS[0]
+
+
+def test_case_records_hold_issue_fields(study_dir):
+    out, _ = study_dir
+    for cid in CASE_IDS:
+        rec = json.loads((out / "cases" / f"{cid}.json").read_text())
+        for key in (
+            "status",
+            "cot",
+            "stiffness",
+            "kzz",
+            "iterations",
+            "solve_time_s",
+            "switch_time",
+            "max_constraint_violation",
+            "resim_drift_local",
+            "fine_defect_max",
+        ):
+            assert key in rec, key
+        assert rec["stiffness"] is None and rec["kzz"] is None
+        assert 0.0 < rec["switch_time"] < rec["half_period"]
+        assert rec["max_constraint_violation"] < 1e-6
+        # a converged rigid walk on this mesh is dynamically consistent
+        assert 0.0 <= rec["resim_drift_local"] < 1e-2
+
+
+def test_saved_result_reproduces_cost_of_transport(study_dir):
+    """CoT of eq. (7), int ||u||^2 / (m g L) dt, from the saved piecewise-constant controls."""
+    out, _ = study_dir
+    robot = load_robot("softlegs")
+    for cid in CASE_IDS:
+        result = load_case_result(out, cid)
+        rec = json.loads(case_path(out, Case.from_dict(result.meta)).read_text())
+        assert result.meta["case_id"] == cid
+        total = 0.0
+        for ph in result.meta["phases"]:
+            tr = result.solution.phase(ph["name"])
+            u = np.asarray(tr.u, dtype=float)
+            total += np.sum(u**2) * tr.duration / u.shape[0]
+        cot = total / (robot.mass * 9.81 * result.meta["step_length"])
+        assert math.isclose(cot, rec["cot"], rel_tol=1e-6)
+        # the half cycle is sampled over [0, T_h] and keeps the feet on the ground plane
+        t, q = result.configurations(fps=50)
+        assert q.shape == (t.size, robot.model.nq) and np.all(np.isfinite(q))
+
+
+def test_study_json_keys_and_types(study_dir):
+    out, stdout = study_dir
+    study = json.loads((out / "study.json").read_text())
+    for key in ("v_wr_rigid", "v_wr_soft", "v_rs", "max_walk_saving", "max_walk_saving_speed"):
+        assert key in study and study[key] is None  # walking only: no crossing, no saving
+    assert study["rigid_run_speeds"] == [] and study["soft_run_speeds"] == []
+    assert study["cases"] == 2 and study["converged"] == 2
+    assert isinstance(study["wall_time_s"], float) and study["wall_time_s"] > 0
+    assert study["case_wall_time_sum_s"] > 0
+    assert study["inconsistent_cases"] == []
+    assert Path(study["report"]) == out / "REPORT.md"
+    assert str(out / "REPORT.md") in stdout and "converged 2 of 2" in stdout
+
+
+def test_figures_exist_for_available_data(study_dir):
+    out, _ = study_dir
+    figs = json.loads((out / "study.json").read_text())["figures"]
+    for stem in ("fig4_snapshots", "fig5_cot_walk", "fig6_best_cot", "fig8_stance_leg"):
+        for suffix in (".png", ".pdf"):
+            path = out / "figures" / f"{stem}{suffix}"
+            assert path.is_file() and path.stat().st_size > 1000, path
+        assert figs[stem]["files"]
+    # no soft case: Fig. 7 (K_zz) is skipped with a reason
+    assert "skipped" in figs["fig7_kzz"] and "soft" in figs["fig7_kzz"]["skipped"]
+    assert not (out / "figures" / "fig7_kzz.png").exists()
+
+
+def test_report_sets_numbers_beside_the_papers(study_dir):
+    out, _ = study_dir
+    text = (out / "REPORT.md").read_text()
+    for value in ("0.44 m/s", "0.38 m/s", "0.15 m/s", "38 % at 0.55 m/s"):
+        assert value in text
+    assert PAPER["v_wr_rigid"] == 0.44 and PAPER["max_walk_saving"] == 0.38
+    assert "Converged: 2 of 2 cases (100.0 %)" in text
+    assert "rigid run not in this grid" in text
+    assert "Flat-foot landing" in text and "Local optima" in text
+    assert "Fig. 7" in text and "skipped" in text
+    for cid in CASE_IDS:
+        assert cid in text
+
+
+def test_rerun_resumes_without_solving(study_dir):
+    out, _ = study_dir
+    before = _snapshot(out)
+    code, stdout, stderr = _run_cli(out)
+    assert code == 0, stderr
+    assert "2 already finished, 0 to solve" in stdout
+    assert _snapshot(out) == before
+    study = json.loads((out / "study.json").read_text())
+    assert study["solved_this_run"] == 0 and study["converged"] == 2
+
+
+def test_resume_with_other_settings_is_refused(study_dir):
+    out, _ = study_dir
+    before = _snapshot(out)
+    code, _, stderr = _run_cli(out, ["--max-iter", "7"])
+    assert code == 2 and "max_iter" in stderr
+    assert _snapshot(out) == before
+
+
+def test_failing_case_is_recorded_with_its_status(tmp_path):
+    case = Case("walk", "rigid", 0.35, 0.01)
+    settings = StudySettings(intervals=(10, 4), max_iter=1)
+    study = run_study(tmp_path, [case], settings, workers=1, progress=False)
+    rec = json.loads(case_path(tmp_path, case).read_text())
+    assert rec["status"] == "max_iter" and rec["iterations"] == 1
+    assert rec["resim_drift_local"] is None  # not verified: it did not converge
+    assert study["cases"] == 1 and study["converged"] == 0
+    assert all("skipped" in f for f in study["figures"].values())
+    text = (tmp_path / "REPORT.md").read_text()
+    assert f"- {case.id}: `max_iter`" in text
+    # the failed gait is still saved for inspection
+    assert load_case_result(tmp_path, case).status == "max_iter"
