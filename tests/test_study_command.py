@@ -198,3 +198,39 @@ def test_failing_case_is_recorded_with_its_status(tmp_path):
     assert f"- {case.id}: `max_iter`" in text
     # the failed gait is still saved for inspection
     assert load_case_result(tmp_path, case).status == "max_iter"
+
+
+def test_figures_from_a_synthetic_soft_table(tmp_path):
+    """Figs. 5-7 from table rows alone (no solve): K_zz falls back to the available f_h."""
+    from biped_opt.study import Table
+    from biped_opt.study.report import make_figures
+
+    rows = []
+    for gait, speeds in (("walk", (0.2, 0.4)), ("run", (0.4, 0.6))):
+        for act in ("rigid", "soft"):
+            for v in speeds:
+                rows.append(
+                    {
+                        "case_id": Case(gait, act, v, 0.02).id,
+                        "robot": "softlegs",
+                        "gait": gait,
+                        "actuation": act,
+                        "speed": v,
+                        "clearance": 0.02,
+                        "status": "optimal",
+                        "cot": 0.3 + v + (0.1 if act == "rigid" else 0.0),
+                        "kzz_mean": 2000.0 / v if act == "soft" else None,
+                        "kzz_min": 1000.0 / v if act == "soft" else None,
+                        "kzz_max": 4000.0 / v if act == "soft" else None,
+                    }
+                )
+    figs = make_figures(tmp_path, Table(rows), robot=None, robot_error="test: no robot")
+    assert figs["fig4_snapshots"] == {
+        "title": figs["fig4_snapshots"]["title"],
+        "skipped": "test: no robot",
+    }
+    assert "skipped" in figs["fig8_stance_leg"]
+    for stem in ("fig5_cot_walk", "fig6_best_cot", "fig7_kzz"):
+        assert (tmp_path / "figures" / f"{stem}.png").is_file(), figs[stem]
+    assert figs["fig5_cot_walk"]["note"] is None and figs["fig6_best_cot"]["note"] is None
+    assert "f_h = 0.02 m" in figs["fig7_kzz"]["note"]
