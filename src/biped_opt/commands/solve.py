@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
+from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.model.cli_options import add_robot_arguments, load_robot_from_args
 
 NAME = "solve"
@@ -112,9 +114,17 @@ def run(args: argparse.Namespace) -> int:
     print(json.dumps({k: m[k] for k in keys}, indent=2))
     if "verification" in m:
         v = m["verification"]
+        drift = v.get("resim_drift_local")
         print(
-            f"verification: local re-simulation drift {v.get('resim_drift_local'):.2e}, "
+            f"verification: local re-simulation drift {drift:.2e}, "
             f"fine-grid defect {v.get('fine_defect_max'):.2e}"
         )
+        if drift is not None and drift > CONSISTENT_DRIFT:
+            print(
+                f"warning: re-simulating the solved controls drifts by {drift:.2g} (worst state "
+                f"{v.get('resim_local_worst_state')}) within one interval: this gait is not "
+                "dynamically consistent on this mesh; use more --intervals",
+                file=sys.stderr,
+            )
     print(f"written {out / 'result.json'} and {out / 'result.npz'}")
     return 0 if result.success else 1

@@ -62,6 +62,11 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 # ------------------------------------------------------------------------------- numeric model
+CONSISTENT_DRIFT = 1e-2
+"""Largest local re-simulation drift (max state error within one interval, in the state's own
+units) of a gait that is treated as dynamically consistent."""
+
+
 @dataclass(frozen=True)
 class _Row:
     """Constraint block: ``sign_b * frame_b (rows) - frame_a (rows)`` (frame_a optional)."""

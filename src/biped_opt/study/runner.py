@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_opt.errors import ProblemDefinitionError, ResultFileError
+from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.study.analysis import summarize
 from biped_opt.study.grid import Case
 from biped_opt.study.sweep import CaseResult, PayloadIO, run_sweep
@@ -49,7 +50,7 @@ RESULTS_DIR = "results"
 SETTINGS_FILE = "settings.json"
 
 #: A converged case whose local re-simulation drift exceeds this is not dynamically consistent.
-DRIFT_LIMIT = 1e-2
+DRIFT_LIMIT = CONSISTENT_DRIFT
 
 
 @dataclass(frozen=True)
