@@ -1,0 +1,88 @@
+"""Benchmark gait solves: NLP sizes, build and solve times, variants, build cache.
+
+Solves the four standard points (walk and run at 0.4 m/s, f_h = 0.01 m, rigid and soft)
+--repeats times from the default guess (soft: seeded by the rigid gait, the soft solve timed
+alone), then a solve warm-started from 0.38 m/s; compares implicit vs explicit dynamics, SX vs
+MX graphs, MUMPS vs SPRAL, collocation degree and mesh on the rigid walk; and measures the
+build cache in two fresh processes.  Prints tables and writes JSON (see biped_opt.bench).
+
+examples:
+  biped-opt bench --out bench.json
+  biped-opt bench --out quick.json --repeats 1 --intervals 10 4 --points walk/rigid
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+NAME = "bench"
+HELP = "benchmark gait solves (sizes, timings, variants, build cache) and write JSON"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``biped-opt bench``."""
+    parser.add_argument("--out", type=Path, required=True, help="JSON file to write")
+    parser.add_argument("--robot", default="softlegs", help="robot name or URDF path")
+    parser.add_argument("--repeats", type=int, default=3, help="solves per point (default 3)")
+    parser.add_argument(
+        "--intervals",
+        type=int,
+        nargs=2,
+        default=None,
+        metavar=("N1", "N2"),
+        help="collocation intervals of the two phases (default: the gait defaults)",
+    )
+    parser.add_argument("--degree", type=int, default=3, help="collocation degree c")
+    parser.add_argument(
+        "--soft-max-iter", type=int, default=600, help="IPOPT iteration cap of soft solves"
+    )
+    parser.add_argument(
+        "--points",
+        nargs="+",
+        default=None,
+        metavar="GAIT/ACTUATION",
+        help="subset of walk/rigid walk/soft run/rigid run/soft (default: all four)",
+    )
+    parser.add_argument("--no-comparisons", action="store_true", help="skip the variants")
+    parser.add_argument("--no-cache", action="store_true", help="skip the cache measurement")
+    parser.add_argument(
+        "--codegen",
+        action="store_true",
+        help="add the C code-generation variant (gcc on the expanded NLP: many minutes)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark, print the tables, write the JSON; exit 0."""
+    from biped_opt.bench import STANDARD_POINTS, BenchConfig, format_table, run_benchmark
+    from biped_opt.errors import ProblemDefinitionError
+    from biped_opt.gaits.builder import GaitOptions
+
+    points = STANDARD_POINTS
+    if args.points:
+        points = tuple(tuple(p.split("/", 1)) for p in args.points)
+        bad = [p for p in points if p not in STANDARD_POINTS]
+        if bad:
+            raise ProblemDefinitionError(
+                f"unknown points {['/'.join(p) for p in bad]}; valid:"
+                f" {['/'.join(p) for p in STANDARD_POINTS]}"
+            )
+    intervals = tuple(args.intervals) if args.intervals else None
+    cfg = BenchConfig(
+        robot=args.robot,
+        repeats=args.repeats,
+        options=GaitOptions(intervals=intervals, degree=args.degree),
+        soft_max_iter=args.soft_max_iter,
+        points=points,
+        comparisons=not args.no_comparisons,
+        codegen=args.codegen,
+        cache=not args.no_cache,
+    )
+    report = run_benchmark(cfg, log=lambda m: print(m, flush=True))
+    print(format_table(report))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=1, default=str))
+    print(f"wrote {args.out}")
+    return 0
