@@ -207,7 +207,7 @@ def warm_start(robot, gait: str, actuation: str, cfg: BenchConfig, sopts) -> dic
     req_n = GaitRequest(gait, actuation, cfg.neighbour_speed, cfg.clearance)
     neighbour = solve_gait(robot, req_n, cfg.options, sopts, verify=False)
     if not neighbour.solution.success:
-        return {"warm_solve_s": None, "warm_status": "neighbour " + neighbour.status.value}
+        return {"warm_solve_s": None, "warm_status": "neighbour " + neighbour.solution.status.value}
     req = GaitRequest(gait, actuation, cfg.speed, cfg.clearance)
     res = solve_gait(robot, req, cfg.options, sopts, warm_start=neighbour, verify=False)
     sol = res.solution
