@@ -42,6 +42,7 @@ from biped_opt.ocp import (
     Periodicity,
     Phase,
     Problem,
+    Scheme,
     transcribe,
 )
 
@@ -63,6 +64,7 @@ class GaitOptions:
     Attributes:
         intervals: collocation intervals of (first phase, second phase).
         degree: collocation polynomial degree c.
+        scheme: collocation points (Radau or Legendre).
         friction: static friction coefficient mu of the ground [-].
         stiffness_bounds: bounds of the SEA stiffness k [N m/rad].
         stiffness_guess: initial guess of k [N m/rad].
@@ -77,6 +79,7 @@ class GaitOptions:
 
     intervals: tuple[int, int] | None = None
     degree: int = 3
+    scheme: Scheme = Scheme.RADAU
     friction: float = 0.8
     stiffness_bounds: tuple[float, float] = (1.0, 500.0)
     stiffness_guess: float = 20.0
@@ -454,7 +457,7 @@ def build_gait(
     # at both ends of the half cycle (stance foot through walking, loop closures always).
     Z = _periodicity_projection(b, preserved, preserved_skip, guess.initial_state_of(gp), Pi)
     problem.periodicity = Periodicity(permutation=Pi, excluded=(0,), projection=Z)
-    gp.nlp = transcribe(problem, DirectCollocation(degree=options.degree))
+    gp.nlp = transcribe(problem, DirectCollocation(degree=options.degree, scheme=options.scheme))
     guess.apply(gp)
     return gp
 
