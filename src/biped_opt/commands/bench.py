@@ -17,6 +17,8 @@ import argparse
 import json
 from pathlib import Path
 
+from biped_opt.commands._options import add_discretisation_arguments, intervals_from_args
+
 NAME = "bench"
 HELP = "benchmark gait solves (sizes, timings, variants, build cache) and write JSON"
 
@@ -26,15 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="JSON file to write")
     parser.add_argument("--robot", default="softlegs", help="robot name or URDF path")
     parser.add_argument("--repeats", type=int, default=3, help="solves per point (default 3)")
-    parser.add_argument(
-        "--intervals",
-        type=int,
-        nargs=2,
-        default=None,
-        metavar=("N1", "N2"),
-        help="collocation intervals of the two phases (default: the gait defaults)",
-    )
-    parser.add_argument("--degree", type=int, default=3, help="collocation degree c")
+    add_discretisation_arguments(parser, backend=False, max_iter=False)
     parser.add_argument(
         "--soft-max-iter", type=int, default=600, help="IPOPT iteration cap of soft solves"
     )
@@ -69,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
                 f"unknown points {['/'.join(p) for p in bad]}; valid:"
                 f" {['/'.join(p) for p in STANDARD_POINTS]}"
             )
-    intervals = tuple(args.intervals) if args.intervals else None
+    intervals = intervals_from_args(args)
     cfg = BenchConfig(
         robot=args.robot,
         repeats=args.repeats,

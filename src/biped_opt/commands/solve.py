@@ -23,6 +23,7 @@ import json
 import sys
 from pathlib import Path
 
+from biped_opt.commands._options import add_discretisation_arguments, intervals_from_args
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
 from biped_opt.gaits.verify import CONSISTENT_DRIFT
@@ -47,22 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="output folder (default ./out/<gait>-<actuation>-<speed>-<clearance>)",
     )
-    parser.add_argument(
-        "--intervals",
-        type=int,
-        nargs=2,
-        default=None,
-        metavar=("N1", "N2"),
-        help="collocation intervals of the two phases (default: walk 16 6, run 8 14)",
-    )
-    parser.add_argument("--degree", type=int, default=3, help="collocation degree c")
-    parser.add_argument("--max-iter", type=int, default=DEFAULT_SOLVER.max_iter)
-    parser.add_argument(
-        "--backend",
-        choices=("auto", "pinocchio", "builtin"),
-        default="auto",
-        help="symbolic dynamics: pinocchio.casadi when installed (auto), or the built-in port",
-    )
+    add_discretisation_arguments(parser)
     parser.add_argument("--warm-start", type=Path, default=None, help="result folder to start from")
     parser.add_argument(
         "--no-verify", action="store_true", help="skip the numeric re-simulation check"
@@ -82,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
 
     robot = load_robot_from_args(args)
     options = GaitOptions(
-        intervals=tuple(args.intervals) if args.intervals else None,
+        intervals=intervals_from_args(args),
         degree=args.degree,
         backend=args.backend,
     )

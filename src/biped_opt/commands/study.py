@@ -40,7 +40,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from biped_opt.gaits.solve import DEFAULT_SOLVER
+from biped_opt.commands._options import add_discretisation_arguments, intervals_from_args
 from biped_opt.model.cli_options import add_robot_arguments
 from biped_opt.study.grid import ACTUATIONS, GAITS, build_grid, default_grid
 
@@ -68,22 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address"
     )
-    parser.add_argument(
-        "--intervals",
-        type=int,
-        nargs=2,
-        default=None,
-        metavar=("N1", "N2"),
-        help="collocation intervals of the two phases (default: walk 16 6, run 8 14)",
-    )
-    parser.add_argument("--degree", type=int, default=3, help="collocation degree c")
-    parser.add_argument("--max-iter", type=int, default=DEFAULT_SOLVER.max_iter)
-    parser.add_argument(
-        "--backend",
-        choices=("auto", "pinocchio", "builtin"),
-        default="auto",
-        help="symbolic dynamics backend",
-    )
+    add_discretisation_arguments(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_robot_arguments(parser, positional=False)
 
@@ -124,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
         feet=tuple(args.foot or ()),
         pairs=tuple(args.pair or ()),
         sagittal=args.sagittal,
-        intervals=tuple(args.intervals) if args.intervals else None,
+        intervals=intervals_from_args(args),
         degree=args.degree,
         max_iter=args.max_iter,
         backend=args.backend,
