@@ -87,27 +87,55 @@ def test_guess_satisfies_start_constraints_and_projection(robot, gait):
     assert nlp.variables(gp.problem.parameters[0], Block.PARAMETER).size == 3
 
 
-def test_stiffness_bound_keeps_spring_modes_resolved(robot):
-    """The k cap puts each joint's motor-spring mode at omega h = 1 on the longest interval."""
-    from biped_opt.gaits.builder import link_inertias
+def test_spring_mode_frequency_matches_linearised_dynamics(robot):
+    """omega_max of the gravity-free eigenproblem = the fastest eigenvalue of the numeric flight
+    dynamics (numeric Pinocchio, loops at acceleration level) linearised about rest, stiff k."""
+    from biped_opt.gaits.builder import spring_mode_frequency
+    from biped_opt.gaits.verify import NumericPhaseDynamics
 
-    I_m = np.array([a.motor_inertia for a in robot.actuators])
-    I_l = link_inertias(robot)
-    assert np.all(I_l > 0)
-    # the ankle drives only the foot through the four-bar: far less inertia than the hip
-    assert I_l[2] < 0.1 * I_l[0]
+    gp = build_gait(robot, "run", "soft", 0.4, 0.01, SMALL)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        kp = rng.uniform(50.0, 200.0, size=3)  # stiff: gravity is a small perturbation
+        k_joint = np.asarray(gp.actuation_model.parameter_map) @ kp
+        dyn = NumericPhaseDynamics(gp, (), kp)
+        q = robot.q_reference()
+        nq, na = robot.model.nq, len(robot.actuated_joints)
+        chi = q[[robot.joint_v_index(j) for j in robot.actuated_joints]]
+        x = np.concatenate([q, chi, np.zeros(robot.model.nv + na)])
+        u = np.zeros(na)
+        A = np.zeros((x.size, x.size))
+        for i in range(x.size):
+            e = np.zeros(x.size)
+            e[i] = 1e-6
+            A[:, i] = (dyn.xdot(x + e, u)[0] - dyn.xdot(x - e, u)[0]) / 2e-6
+        fastest = np.max(np.abs(np.linalg.eigvals(A)))
+        assert nq == robot.model.nv  # planar base: q and v have the same layout
+        assert spring_mode_frequency(robot, k_joint) == pytest.approx(fastest, rel=1e-2)
+        # omega^2 is homogeneous of degree one in k
+        assert spring_mode_frequency(robot, 4 * k_joint) == pytest.approx(
+            2 * spring_mode_frequency(robot, k_joint), rel=1e-9
+        )
+
+
+@pytest.mark.parametrize("degree", [3, 5])
+def test_stiffness_bound_keeps_spring_modes_resolved(robot, degree):
+    """The k cap puts the fastest spring mode at the scheme's resolved step on the guess mesh."""
+    from biped_opt.gaits.builder import spring_mode_frequency
+    from biped_opt.ocp import DirectCollocation
+
     for intervals in [(8, 4), (32, 8)]:
-        opts = GaitOptions(intervals=intervals, stiffness_bounds=(1e-3, 1e6))
+        opts = GaitOptions(
+            intervals=intervals, degree=degree, stiffness_bounds=(1e-3, 1e6), backend="builtin"
+        )
         gp = build_gait(robot, "walk", "soft", 0.4, 0.01, opts)
         k_max = gp.problem.parameters[0].arrays()[1]
         T = gp.stride.half_period
         t1 = opts.first_phase_fraction[gp.gait] * T
         h = max(t1 / intervals[0], (T - t1) / intervals[1])
-        P = np.asarray(gp.actuation_model.parameter_map)
-        for i in range(P.shape[1]):
-            joints = P[:, i] > 0
-            omega = np.sqrt(k_max[i] * (1 / I_m[joints] + 1 / I_l[joints]))
-            assert omega.max() * h == pytest.approx(1.0, rel=1e-9)
+        k_joint = np.asarray(gp.actuation_model.parameter_map) @ k_max
+        step = DirectCollocation(degree).resolved_step(opts.resolution)
+        assert spring_mode_frequency(robot, k_joint) * h == pytest.approx(step, rel=1e-9)
 
 
 def test_rigid_walk_converges_and_verifies(rigid_walk):

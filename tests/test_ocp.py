@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import casadi as ca
 import numpy as np
@@ -755,3 +756,26 @@ def test_constraint_scaling_keeps_solution_and_unscaled_duals() -> None:
         plain.impulses[impact.label][0], rel=1e-7
     )
     np.testing.assert_allclose(scaled.lam_g, plain.lam_g, rtol=1e-5, atol=1e-7)
+
+
+def _pade(m: int, n: int, z: complex) -> complex:
+    f = math.factorial
+    num = sum(f(m + n - j) * f(m) / (f(m + n) * f(j) * f(m - j)) * z**j for j in range(m + 1))
+    den = sum(f(m + n - j) * f(n) / (f(m + n) * f(j) * f(n - j)) * (-z) ** j for j in range(n + 1))
+    return num / den
+
+
+@pytest.mark.parametrize("scheme", list(Scheme))
+@pytest.mark.parametrize("degree", [1, 2, 3, 4, 5])
+def test_stability_function_is_the_pade_approximant(scheme: Scheme, degree: int) -> None:
+    """Radau IIA: (c-1, c) Pade approximant of exp(z); Gauss-Legendre: (c, c)."""
+    col = DirectCollocation(degree=degree, scheme=scheme)
+    m = degree - 1 if scheme is Scheme.RADAU else degree
+    for z in [0.3j, 1.7j, -2.0 + 0.5j, 4.0j]:
+        assert col.stability_function(z)[0] == pytest.approx(_pade(m, degree, z), rel=1e-9)
+    steps = [DirectCollocation(c, scheme).resolved_step(1e-3) for c in (2, 3, 4, 5)]
+    assert steps == sorted(steps)  # a higher degree resolves faster oscillations per interval
+    y = col.resolved_step(1e-3)
+    assert abs(col.stability_function(1j * y)[0] - np.exp(1j * y)) == pytest.approx(1e-3, rel=1e-6)
+    with pytest.raises(ProblemDefinitionError, match="tolerance"):
+        col.resolved_step(0.0)

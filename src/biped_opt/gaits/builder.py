@@ -68,8 +68,12 @@ class GaitOptions:
         friction: static friction coefficient mu of the ground [-].
         stiffness_bounds: bounds of the SEA stiffness k [N m/rad].
         stiffness_guess: initial guess of k [N m/rad].
-        resolution: largest omega * h allowed for the motor-spring mode, omega = sqrt(k / I_m)
-            [-]; it caps the stiffness bound at I_m (resolution / h)^2 (None: no cap).
+        resolution: largest relative error per collocation interval allowed for the fastest
+            spring mode of the series-elastic robot, ``|R(i omega h) - exp(i omega h)|`` with R the
+            scheme's stability function [-]; it caps the stiffness bounds so that omega_max h stays
+            below :meth:`DirectCollocation.resolved_step` (None: no cap).  Unresolved spring modes
+            let the optimiser exploit the discretisation error: the solution then satisfies the
+            collocation equations but not the dynamics between the points.
         clearance_window: normalised time window of the swing phase in which the swing foot must
             stay at least f_h above the ground (eq. (11) vi) [-].
         min_phase_fraction: smallest fraction of T_h a phase may last [-].
@@ -83,7 +87,7 @@ class GaitOptions:
     friction: float = 0.8
     stiffness_bounds: tuple[float, float] = (1.0, 500.0)
     stiffness_guess: float = 20.0
-    resolution: float | None = 1.0
+    resolution: float | None = 1e-3
     clearance_window: tuple[float, float] = (0.25, 0.75)
     min_phase_fraction: float = 0.08
     first_phase_fraction: dict = field(default_factory=lambda: {Gait.WALK: 0.8, Gait.RUN: 0.35})
@@ -415,7 +419,12 @@ def build_gait(
             khi = np.minimum(
                 khi,
                 _resolved_stiffness(
-                    robot, b.act, options.resolution, max(t1_guess / n1, (T - t1_guess) / n2)
+                    robot,
+                    b.act,
+                    DirectCollocation(options.degree, options.scheme).resolved_step(
+                        options.resolution
+                    ),
+                    max(t1_guess / n1, (T - t1_guess) / n2),
                 ),
             )
         klo = np.minimum(np.full(b.np, float(klo)), 0.5 * khi)
@@ -488,18 +497,69 @@ def link_inertias(robot) -> np.ndarray:
     return np.array(out)
 
 
-def _resolved_stiffness(robot, act, resolution: float, h: float) -> np.ndarray:
-    """Largest stiffness per parameter that keeps every joint's spring mode resolved [N m/rad].
+def spring_mode_frequency(robot, k_joint, q: np.ndarray | None = None) -> float:
+    """Highest natural frequency of the series-elastic robot, linearised about rest [rad/s].
 
-    The spring between motor inertia I_m and link inertia I_l oscillates at
-    ``omega^2 = k (1/I_m + 1/I_l)``; ``omega h <= resolution`` on an interval of length h [s].
+    The undamped, gravity-free linearisation of eq. (3) about the posture ``q`` (default: the
+    reference posture) with the floating base free and only the loop closures imposed:
+    ``omega^2`` are the generalised eigenvalues of the spring stiffness
+    ``[S^T K S, -S^T K; -K S, K]`` against the mass ``diag(M(q), I_m)`` on the null space of the
+    loop Jacobian.  Contacts only remove degrees of freedom, so by eigenvalue interlacing this
+    flight value bounds the frequency of every contact phase from above.
+
+    Args:
+        robot: a loaded robot with actuator motor inertias.
+        k_joint: stiffness of every actuated joint, in ``robot.actuated_joints`` order [N m/rad].
+        q: configuration [m, rad] (default ``robot.q_reference()``).
+
+    Returns:
+        The largest omega [rad/s].
     """
+    import scipy.linalg as sla
+
+    from biped_opt.model.planar import loop_jacobian
+
+    model = robot.model
+    data = model.createData()
+    q = robot.q_reference() if q is None else np.asarray(q, dtype=float)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    nv = model.nv
+    act_v = np.asarray(robot.actuated_v_indices, dtype=int)
+    na = act_v.size
+    k = np.asarray(k_joint, dtype=float).reshape(-1)
+    if k.size != na:
+        raise ProblemDefinitionError(f"k_joint has {k.size} entries; the robot has {na} actuators")
+    S = np.zeros((na, nv))
+    S[np.arange(na), act_v] = 1.0
     I_m = np.array([a.motor_inertia for a in robot.actuators], dtype=float)
-    I_l = link_inertias(robot)
-    inv = np.where(I_m > 0, 1.0 / np.maximum(I_m, 1e-12), 0.0) + 1.0 / np.maximum(I_l, 1e-12)
-    k_joint = (resolution / h) ** 2 / inv
-    P = np.asarray(act.parameter_map)
-    return np.array([k_joint[P[:, i] > 0].min() for i in range(P.shape[1])])
+    if np.any(I_m <= 0):
+        raise ProblemDefinitionError("spring modes need a positive motor inertia on every actuator")
+    K = np.diag(k)
+    stiffness = np.block([[S.T @ K @ S, -S.T @ K], [-K @ S, K]])
+    mass = sla.block_diag(M, np.diag(I_m))
+    J = loop_jacobian(robot, q) if robot.loops else np.zeros((0, nv))
+    N = sla.null_space(np.hstack([J, np.zeros((J.shape[0], na))]))
+    w2 = sla.eigh(N.T @ stiffness @ N, N.T @ mass @ N, eigvals_only=True)
+    return float(np.sqrt(max(float(w2.max()), 0.0)))
+
+
+def _resolved_stiffness(robot, act, step: float, h: float) -> np.ndarray:
+    """Largest stiffness per parameter that keeps the spring modes resolved [N m/rad].
+
+    ``omega_max(k) h <= step`` on an interval of length h [s], omega_max from
+    :func:`spring_mode_frequency`.  omega_max^2 grows monotonically with every k (the spring
+    energy is a sum of non-negative terms), so bounding the box corner bounds the whole box.  The
+    corner's shape is set per parameter by the frequency of that parameter's springs alone, and
+    the corner is then scaled so that the modes of all springs together sit at the limit
+    (omega^2 is homogeneous of degree one in k).
+    """
+    P = np.asarray(act.parameter_map, dtype=float)
+    target = (step / h) ** 2
+    shape = np.empty(P.shape[1])
+    for i in range(P.shape[1]):
+        shape[i] = target / spring_mode_frequency(robot, P[:, i]) ** 2
+    return shape * target / spring_mode_frequency(robot, P @ shape) ** 2
 
 
 def _periodicity_projection(

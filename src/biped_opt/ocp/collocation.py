@@ -130,3 +130,38 @@ class DirectCollocation:
     def algebraic_extrapolation(self, at: float) -> np.ndarray:
         """Weights (c,) of the Lagrange polynomial through the collocation points at ``at``."""
         return lagrange_matrix(self.tau, np.array([at]))[0]
+
+    def stability_function(self, z: complex | np.ndarray) -> np.ndarray:
+        """R(z) of the scheme: one interval of ``x' = lambda x`` from x = 1 with ``z = lambda h``.
+
+        The collocation equations ``sum_i C[i, j] x_i = z x_j`` (j = 1..c, x_0 = 1) are solved
+        and the polynomial is evaluated at the interval end.  Radau gives the (c-1, c) and
+        Legendre the (c, c) Pade approximant of exp(z).
+        """
+        zs = np.atleast_1d(np.asarray(z, dtype=complex))
+        C = self.derivative_matrix
+        D = self.end_weights
+        out = np.empty(zs.shape, dtype=complex)
+        for n, zn in enumerate(zs):
+            A = C[1:, :].T - zn * np.eye(self.degree)
+            x = np.linalg.solve(A, -C[0, :])
+            out[n] = D[0] + D[1:] @ x
+        return out
+
+    def resolved_step(self, tolerance: float) -> float:
+        """Largest ``omega h`` [rad] up to which an undamped oscillation of angular frequency
+        omega is advanced over one interval with a relative error ``|R(i omega h) - e^(i omega h)|``
+        of at most ``tolerance`` [-]."""
+        if not 0.0 < tolerance < 1.0:
+            raise ProblemDefinitionError(f"tolerance must be in (0, 1), got {tolerance}")
+        ys = np.linspace(1e-3, 20.0, 4001)
+        err = np.abs(self.stability_function(1j * ys) - np.exp(1j * ys))
+        bad = np.nonzero(err > tolerance)[0]
+        if bad.size == 0:
+            return float(ys[-1])
+        lo, hi = (ys[bad[0] - 1] if bad[0] > 0 else 0.0), ys[bad[0]]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            e = abs(self.stability_function(1j * mid)[0] - np.exp(1j * mid))
+            lo, hi = (mid, hi) if e <= tolerance else (lo, mid)
+        return float(lo)
