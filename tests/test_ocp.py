@@ -596,9 +596,12 @@ def test_periodicity_projection_gives_full_row_rank() -> None:
     assert np.hypot(bottom[2], bottom[3]) == pytest.approx(
         np.sqrt(2 * G * length * (1 - np.cos(theta0))), rel=1e-4
     )
-    assert sol.phase("swing").z[0, 0, 0] == pytest.approx(
-        mass * G * np.cos(theta0) / length, rel=1e-3
-    )
+    # the multiplier is the rod tension per length, m (g cos(theta) + |v|^2 / l) / l, at the
+    # first collocation point (just after the release, so close to m g cos(theta0) / l)
+    px, py, vx, vy = tr.xc[0, 0]
+    tension = mass * (G * (-py / length) + (vx**2 + vy**2) / length) / length
+    assert sol.phase("swing").z[0, 0, 0] == pytest.approx(tension, rel=1e-4)
+    assert tension == pytest.approx(mass * G * np.cos(theta0) / length, rel=3e-3)
     jac = nlp.equality_jacobian(sol.w)
     sv = np.linalg.svd(jac, compute_uv=False)
     assert jac.shape[0] < jac.shape[1]

@@ -94,10 +94,15 @@ class GaitOptions:
     backend: str = "auto"
 
     def phase_intervals(self, gait: Gait) -> tuple[int, int]:
-        """Intervals of the two phases (defaults: walk (16, 6), run (8, 14))."""
+        """Intervals of the two phases (defaults: walk (24, 8), run (12, 24)).
+
+        Fine enough that the resolution cap on k (see ``resolution``) leaves the SEA springs
+        useful stiffnesses: (16, 6) caps the soft walk's hip at 3.8 N m/rad, where the motor speed
+        limit leaves no converging solve; (24, 8) caps it at 8.6 N m/rad.
+        """
         if self.intervals is not None:
             return self.intervals
-        return (16, 6) if gait is Gait.WALK else (8, 14)
+        return (24, 8) if gait is Gait.WALK else (12, 24)
 
 
 @dataclass
@@ -265,8 +270,10 @@ class _Builder:
         idx = self.act.actuated_v_indices if hasattr(self.act, "actuated_v_indices") else None
         idx = np.asarray(self.robot.actuated_v_indices if idx is None else idx)
         if self.act.is_elastic:
-            parts_lo.append(qlo[idx] - 0.5)
-            parts_hi.append(qhi[idx] + 0.5)
+            # motor angles are not limited (the paper bounds motor torque and speed only); a soft
+            # spring under a gravity load needs deflections of a radian or more
+            parts_lo.append(np.full(idx.size, -np.inf))
+            parts_hi.append(np.full(idx.size, np.inf))
         parts_lo.append(-vlim)
         parts_hi.append(vlim)
         if self.act.is_elastic:

@@ -125,39 +125,74 @@ def default_guess(gp) -> GaitGuess:
 def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = None) -> None:
     """Seed a series-elastic gait problem with a solved rigid gait of the same stride and mesh.
 
-    The link trajectories, wrenches, impulses and phase durations are copied; the motors get
-    ``theta = chi + u / k`` (the spring carries the rigid joint torque) and ``dtheta = v`` on the
-    actuated joints; the motor torques are the rigid torques.  ``k`` is the problem's stiffness
-    guess unless given [N m/rad].
+    The link trajectories, wrenches, impulses and phase durations are copied.  The springs take
+    over the link-side part of the rigid torque, ``tau = u - B v - I_m a`` (eq. (1)-(2) with the
+    motor's inertia and damping moved to the motor side), so that the link dynamics of eq. (3)
+    hold at the collocation points: ``theta = chi + tau / k``.  ``tau`` jumps where the rigid
+    control does, so at the interval boundaries the two one-sided values are averaged (theta is a
+    continuous state).  ``dtheta`` is the derivative of the interval polynomial of theta and the
+    motor torque of each interval is the least-squares fit of ``I theta_ddot + B dtheta + K delta``
+    over its collocation points.  ``k`` is the problem's stiffness guess unless given, clipped to
+    the stiffness bounds [N m/rad].
     """
-    from biped_opt.ocp import Block
+    from biped_opt.ocp import Block, DirectCollocation, Scheme
 
     nlp = gp_soft.nlp
     act = gp_soft.actuation_model
     if not act.is_elastic:
         raise ValueError("soft_guess_from_rigid needs a series-elastic gait problem")
-    k = float(gp_soft.options.stiffness_guess if stiffness is None else stiffness)
+    k_guess = float(gp_soft.options.stiffness_guess if stiffness is None else stiffness)
+    (k_param_problem,) = [p for p in gp_soft.problem.parameters if p.name == "stiffness"]
+    k_lo, k_hi = k_param_problem.arrays()[:2]
+    k_param = np.clip(np.full(np.shape(k_lo), k_guess), k_lo, k_hi)
+    k = np.asarray(act.parameter_map, dtype=float) @ k_param  # per actuated joint
+    I_m = np.asarray(act.motor_inertia, dtype=float)
+    B_m = np.asarray(act.motor_damping, dtype=float)
     robot = gp_soft.robot
     nq, nv = robot.model.nq, robot.model.nv
     idx = np.asarray(robot.actuated_v_indices)
-
-    def lift(x_rigid: np.ndarray, u: np.ndarray) -> np.ndarray:
-        q, v = x_rigid[..., :nq], x_rigid[..., nq : nq + nv]
-        theta = q[..., idx] + u / k
-        return np.concatenate([q, theta, v, v[..., idx]], axis=-1)
+    idx_q = np.asarray(act.actuated_q_indices)
 
     for phase in gp_soft.phases:
         traj = rigid_solution.phase(phase.name)
-        u = traj.u  # (N, nu)
-        u_nodes = np.vstack([u, u[-1:]])  # controls at the boundary states
-        nlp.guess[nlp.variables(phase, Block.X).indices] = lift(traj.x, u_nodes)
-        nlp.guess[nlp.variables(phase, Block.XC).indices] = lift(traj.xc, u[:, None, :])
-        nlp.guess[nlp.variables(phase, Block.U).indices] = u
+        col = DirectCollocation(traj.degree, Scheme(traj.scheme))
+        h = traj.h
+        # d/dt at the c + 1 nodes [0, tau_1..tau_c] of the interval polynomial (1/h scaled)
+        from biped_opt.ocp.collocation import _lagrange_derivative
+
+        Dn = _lagrange_derivative(col.nodes, col.nodes) / h  # (c+1, c+1): rows = evaluation node
+        n_int = traj.intervals
+        X = np.concatenate([traj.x[:-1, None, :], traj.xc], axis=1)  # (N, c+1, nx) node states
+        q, v = X[..., :nq], X[..., nq : nq + nv]
+        a = np.einsum("ij,kjn->kin", Dn, v)  # link accelerations at the nodes
+        tau = traj.u[:, None, :] - B_m * v[..., idx] - I_m * a[..., idx]  # (N, c+1, na)
+        # one value per boundary node: average of the two sides where the control jumps
+        tau_b = np.empty((n_int + 1, idx.size))
+        tau_b[0] = tau[0, 0]
+        tau_b[1:-1] = 0.5 * (tau[1:, 0] + tau[:-1, -1]) if col.endpoint_coincides else tau[1:, 0]
+        tau_b[-1] = tau[-1, -1] if col.endpoint_coincides else tau[-1, -1]
+        tau_nodes = tau.copy()
+        tau_nodes[:, 0] = tau_b[:-1]
+        if col.endpoint_coincides:
+            tau_nodes[:, -1] = tau_b[1:]
+        theta = q[..., idx_q] + tau_nodes / k
+        dtheta = np.einsum("ij,kjn->kin", Dn, theta)
+        ddtheta = np.einsum("ij,kjn->kin", Dn, dtheta)
+        motor = I_m * ddtheta + B_m * dtheta + k * (theta - q[..., idx_q])
+        u_soft = motor[:, 1:, :].mean(axis=1)  # least squares over the collocation points
+        lifted = np.concatenate([q, theta, v, dtheta], axis=-1)  # (N, c+1, nx_soft)
+        x_b = np.concatenate([lifted[:, 0], lifted[-1:, -1]], axis=0)
+        if not col.endpoint_coincides:
+            x_b[-1] = np.concatenate(
+                [traj.x[-1, :nq], theta[-1, -1], traj.x[-1, nq : nq + nv], dtheta[-1, -1]]
+            )
+        nlp.guess[nlp.variables(phase, Block.X).indices] = x_b
+        nlp.guess[nlp.variables(phase, Block.XC).indices] = lifted[:, 1:]
+        nlp.guess[nlp.variables(phase, Block.U).indices] = u_soft
         nlp.guess[nlp.variables(phase, Block.Z).indices] = traj.z
         dur = nlp.phase_layout(phase).duration
         if dur is not None:
             nlp.guess[dur.indices] = rigid_solution.durations[phase.name]
     for name, value in rigid_solution.impulses.items():
         nlp.guess[nlp.variables(name, Block.IMPULSE).indices] = value
-    for p in gp_soft.problem.parameters:
-        nlp.guess[nlp.variables(p, Block.PARAMETER).indices] = k
+    nlp.guess[nlp.variables(k_param_problem, Block.PARAMETER).indices] = k_param

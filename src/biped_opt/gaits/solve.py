@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from dataclasses import replace as dataclass_replace
 
 import numpy as np
 
@@ -30,11 +31,12 @@ class GaitRequest:
 
 
 DEFAULT_SOLVER = SolverOptions(
-    max_iter=1500, tol=1e-6, acceptable_tol=1e-4, constraint_scaling=True, objective_scaling=100.0
+    max_iter=1500, tol=1e-6, acceptable_tol=1e-4, constraint_scaling=True
 )
-"""IPOPT settings of gait solves: row-equilibrated constraints and a CoT scaled by 100 (the
-cost of eq. (7) is O(0.1-1) while the constraint rows are O(1) after equilibration; measured on
-SoftLegs soft walking (10, 4): 126 iterations instead of MAX_ITER at 1500 without scaling)."""
+"""IPOPT settings of gait solves: row-equilibrated constraints (rigid walk (10, 4): 57 instead of
+85 iterations).  The objective is not scaled: with IPOPT's ``obj_scaling_factor`` = 100 the soft
+walk (24, 8) stalls at a constraint violation of 1e-6 (MAX_ITER), unscaled it is optimal in 340
+iterations."""
 
 
 def solve_gait(
@@ -71,33 +73,220 @@ def solve_gait(
     build_s = time.perf_counter() - t_start
     seed = warm_start.solution if isinstance(warm_start, GaitResult) else warm_start
     homotopy = None
+    stages: list[dict] = []
     if seed is None and gp.actuation is ActuationKind.SOFT:
         rigid = build_gait(robot, request.gait, "rigid", request.speed, request.clearance, options)
-        rigid_sol = solve(rigid.nlp, solver)
+        rigid_sol = staged_solve(rigid, solver, stages=[])
         homotopy = {
             "rigid_status": rigid_sol.status.value,
             "rigid_iterations": rigid_sol.iterations,
             "rigid_solve_time_s": rigid_sol.solve_time_s,
+            "rigid_cot": float(rigid_sol.cost),
         }
         if rigid_sol.success:
             soft_guess_from_rigid(gp, rigid_sol)
     if seed is not None and list(map(tuple, seed.signature)) == gp.nlp.signature():
         # same layout (a neighbouring speed or clearance): primal and dual warm start
-        solution = solve(gp.nlp, solver, warm_start=seed)
+        solution = staged_solve(gp, solver, warm_start=seed, stages=stages)
     else:
-        solution = solve(gp.nlp, solver, initial_guess=seed)
+        solution = staged_solve(gp, solver, initial_guess=seed, stages=stages)
     meta = describe_solution(gp, solution)
     meta["build_time_s"] = build_s
     meta["wall_time_s"] = time.perf_counter() - t_start
     if homotopy is not None:
         meta["homotopy"] = homotopy
     meta["warm_started"] = seed is not None
+    meta["stages"] = stages
+    switch = [st for st in stages if st["stage"] == "switch time result"]
+    meta["switch_time_gradient"] = switch[-1]["switch_gradient"] if switch else None
     result = GaitResult(meta=meta, solution=solution)
     if verify and solution.success:
         from biped_opt.gaits.verify import verify_gait
 
         meta["verification"] = verify_gait(gp, solution)
     return result
+
+
+def _fixed(nlp, indices, values):
+    """Fix variables by equal bounds; returns what restores them."""
+    saved = [(int(i), float(nlp.lbx[i]), float(nlp.ubx[i])) for i in indices]
+    for i, v in zip(indices, values, strict=True):
+        nlp.lbx[i] = nlp.ubx[i] = float(v)
+    return saved
+
+
+def _restore(nlp, saved) -> None:
+    for i, lo, hi in saved:
+        nlp.lbx[i], nlp.ubx[i] = lo, hi
+
+
+def _record(stages: list, name: str, sol: Solution, calls: list, **extra) -> None:
+    calls.append(sol)
+    stages.append(
+        {
+            "stage": name,
+            "status": sol.status.value,
+            "iterations": int(sol.iterations),
+            "solve_time_s": float(sol.solve_time_s),
+            "cost": float(sol.cost),
+            **extra,
+        }
+    )
+
+
+def _summed_timings(calls: list[Solution]):
+    fields = ("t_wall_total", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
+    tot = {f: float(sum(getattr(c.timings, f) for c in calls)) for f in fields}
+    tot["solver_setup"] = float(sum(c.timings.solver_setup for c in calls))
+    return dataclass_replace(calls[-1].timings, **tot)
+
+
+def staged_solve(
+    gp: GaitProblem,
+    solver: SolverOptions,
+    initial_guess: Solution | None = None,
+    warm_start: Solution | None = None,
+    stages: list | None = None,
+    max_switch_steps: int = 6,
+) -> Solution:
+    """Solve a gait NLP in stages that IPOPT handles well, then optimise the switching time.
+
+    Measured on SoftLegs walking (24, 8): with the phase durations free IPOPT needs 672
+    iterations for the rigid gait from the default guess (and fails on (32, 10) with
+    Error_In_Step_Computation), and the soft gait hits MAX_ITER; with the durations fixed the
+    same problems solve in 51 (rigid) and, with k also fixed first, 340 + 51 (soft) iterations.
+    So:
+
+    1. the durations (and, on a cold soft start, the stiffness k) are fixed at their start
+       values and the NLP is solved;
+    2. a fixed k is released (warm start);
+    3. the switching time t_s is optimised in an outer loop: ``dJ*/dt_s`` is read from the
+       multipliers of the fixed durations (envelope theorem; the total duration T_h is fixed, so
+       the second duration is ``T_h - t_s``), and secant steps on it are taken within the
+       duration bounds, each a warm-started solve, until the gradient vanishes or points out of
+       a bound it sits on.
+
+    Args:
+        gp: the gait problem.
+        solver: IPOPT options.
+        initial_guess: a solution to start from (default: ``gp.nlp.guess``).
+        warm_start: a solution of the same layout (primal and dual warm start).
+        stages: a list that receives one record per IPOPT call.
+        max_switch_steps: largest number of outer t_s steps.
+
+    Returns:
+        The final :class:`Solution`, with ``iterations`` and timings summed over the stages.
+    """
+    from biped_opt.ocp import Block
+    from biped_opt.ocp.solver import guess_from_solution
+
+    stages = [] if stages is None else stages
+    nlp = gp.nlp
+    if warm_start is not None:
+        x0 = np.asarray(warm_start.w, dtype=float).copy()
+    elif initial_guess is not None:
+        x0 = guess_from_solution(nlp, initial_guess)
+    else:
+        x0 = nlp.guess.copy()
+    dur = [nlp.phase_layout(ph).duration for ph in gp.phases]
+    free_time = all(d is not None for d in dur) and len(dur) == 2
+    d_idx = [int(d.indices[0]) for d in dur] if free_time else []
+    k_all = []
+    for prm in gp.problem.parameters:
+        if prm.name == "stiffness":
+            k_all += [int(i) for i in nlp.variables(prm, Block.PARAMETER).indices]
+    k_idx = k_all if gp.actuation is ActuationKind.SOFT and warm_start is None else []
+    total = gp.problem.total_duration
+    if free_time and total is not None and np.sum(x0[d_idx]) > 0:
+        # a neighbour's durations, rescaled to this stride's half period
+        x0[d_idx] = x0[d_idx] * (float(total) / float(np.sum(x0[d_idx])))
+    original = [(i, float(nlp.lbx[i]), float(nlp.ubx[i])) for i in d_idx + k_all]
+
+    calls: list[Solution] = []
+    first = "fixed durations" + (" and stiffness" if k_idx else "")
+    try:
+        x0 = np.clip(x0, nlp.lbx, nlp.ubx)
+        saved = _fixed(nlp, d_idx + k_idx, x0[d_idx + k_idx])
+        if warm_start is not None:
+            sol = solve(nlp, solver, initial_guess=x0, warm_start=warm_start)
+        else:
+            sol = solve(nlp, solver, initial_guess=x0)
+        _record(stages, first, sol, calls)
+        if k_idx:
+            _restore(nlp, [r for r in saved if r[0] in k_idx])
+            if sol.success:
+                sol = solve(nlp, solver, warm_start=sol)
+                _record(stages, "stiffness released", sol, calls)
+        if free_time and sol.success:
+            sol = _optimise_switch_time(
+                nlp,
+                solver,
+                sol,
+                original,
+                d_idx,
+                stages,
+                calls,
+                max_switch_steps,
+            )
+    finally:
+        _restore(nlp, original)
+    return dataclass_replace(
+        sol, iterations=int(sum(c.iterations for c in calls)), timings=_summed_timings(calls)
+    )
+
+
+def _switch_gradient(sol: Solution, d_idx) -> float:
+    """dJ*/dt_s [1/s] with d_1 = t_s and d_2 = T_h - t_s fixed by bounds (casadi's lam_x is
+    minus the sensitivity of the optimal cost to an active bound: ``-lam_1 + lam_2``)."""
+    lam = np.asarray(sol.lam_x, dtype=float)
+    return float(-lam[d_idx[0]] + lam[d_idx[1]])
+
+
+def _optimise_switch_time(nlp, solver, sol, original, d_idx, stages, calls, max_steps):
+    """Secant steps on dJ*/dt_s within the duration bounds; returns the best solution."""
+    bounds = {i: (lo, hi) for i, lo, hi in original}
+    T = float(sol.w[d_idx[0]] + sol.w[d_idx[1]])
+    lo = max(bounds[d_idx[0]][0], T - bounds[d_idx[1]][1])
+    hi = min(bounds[d_idx[0]][1], T - bounds[d_idx[1]][0])
+    span = hi - lo
+    t = float(sol.w[d_idx[0]])
+    g = _switch_gradient(sol, d_idx)
+    stages[-1].update(switch_time=t, switch_gradient=g)
+    best, best_g = sol, g
+    t_prev = g_prev = None
+    edge = 1e-9 * max(1.0, span)
+    for _ in range(max_steps):
+        stationary = abs(g) * span <= 1e-4 * max(abs(best.cost), 1e-12)
+        if (t >= hi - edge and g <= 0) or (t <= lo + edge and g >= 0) or stationary:
+            break
+        if t_prev is not None and g != g_prev:
+            step = -g * (t - t_prev) / (g - g_prev)
+        else:
+            step = -np.sign(g) * 0.1 * span
+        t_new = float(np.clip(t + np.clip(step, -0.25 * span, 0.25 * span), lo, hi))
+        if abs(t_new - t) <= edge:
+            break
+        nlp.lbx[d_idx[0]] = nlp.ubx[d_idx[0]] = t_new
+        nlp.lbx[d_idx[1]] = nlp.ubx[d_idx[1]] = T - t_new
+        x0 = np.clip(np.asarray(best.w, dtype=float), nlp.lbx, nlp.ubx)
+        trial = solve(nlp, solver, initial_guess=x0, warm_start=best)
+        if not trial.success:
+            _record(stages, "switch time step", trial, calls, switch_time=t_new)
+            break
+        g_new = _switch_gradient(trial, d_idx)
+        _record(stages, "switch time step", trial, calls, switch_time=t_new, switch_gradient=g_new)
+        t_prev, g_prev, t, g = t, g, t_new, g_new
+        if trial.cost <= best.cost:
+            best, best_g = trial, g_new
+    stages.append(
+        {
+            "stage": "switch time result",
+            "switch_time": float(best.w[d_idx[0]]),
+            "switch_gradient": best_g,
+            "bounds": [lo, hi],
+        }
+    )
+    return best
 
 
 def describe_solution(gp: GaitProblem, solution: Solution) -> dict:

@@ -428,9 +428,21 @@ def _interval_function(phase: Phase, method: DirectCollocation, n_p: int, sym: t
     scale = sym.sym("scale")
     p = sym.sym("p", n_p)
     pts = ca.horzcat(xk, xc)  # nx x (c+1)
-    xdot = ca.mtimes(pts, ca.DM(method.derivative_matrix)) / h  # nx x c
+    dx = ca.mtimes(pts, ca.DM(method.derivative_matrix))  # h * xdot at the points, nx x c
     u_rep = ca.repmat(uk, 1, c)
-    res = scale * phase.dynamics.map(c)(xc, xdot, zc, u_rep, ca.repmat(p, 1, c))
+    affine = _affine_in_xdot(phase.dynamics)
+    if affine is not None:
+        # F(x, xdot) = F0(x) + E(x) xdot, so h F = h F0 + E dx: no 1/h in the NLP.  With a
+        # free duration the 1/h form has curvature ~ 1/h^3 in h, which breaks IPOPT on fine meshes
+        # (measured: a 42-interval gait failed with Error_In_Step_Computation, this form solves it).
+        f0, e = affine
+        cols = []
+        for j in range(c):
+            args = (xc[:, j], zc[:, j], uk, p)
+            cols.append(h * f0(*args) + ca.mtimes(e(*args), dx[:, j]))
+        res = scale * ca.horzcat(*cols)
+    else:
+        res = scale * phase.dynamics.map(c)(xc, dx / h, zc, u_rep, ca.repmat(p, 1, c))
     cont = ca.mtimes(pts, ca.DM(method.end_weights)) - xk1
     if phase.cost is not None:
         lc = phase.cost.map(c)(xc, u_rep, zc, ca.repmat(p, 1, c))  # 1 x c
@@ -443,6 +455,26 @@ def _interval_function(phase: Phase, method: DirectCollocation, n_p: int, sym: t
         [res, cont, cost],
         ["xk", "xc", "zc", "uk", "xk1", "h", "scale", "p"],
         ["res", "cont", "cost"],
+    )
+
+
+def _affine_in_xdot(dynamics: ca.Function) -> tuple[ca.Function, ca.Function] | None:
+    """``(F0, E)`` with ``F(x, xdot, z, u, p) = F0(x, z, u, p) + E(x, z, u, p) xdot`` when the
+    implicit dynamics are affine in xdot (mechanics always are), else None."""
+    x, xd, z, u, p = (
+        ca.SX.sym(n, dynamics.size1_in(i)) for i, n in enumerate("x xd z u p".split())
+    )
+    try:
+        r = dynamics(x, xd, z, u, p)
+    except Exception:  # noqa: BLE001 - a dynamics not callable on SX: keep the general form
+        return None
+    e = ca.jacobian(r, xd)
+    if ca.depends_on(e, xd):
+        return None
+    f0 = ca.substitute(r, xd, ca.SX.zeros(xd.shape))
+    return (
+        ca.Function("F0", [x, z, u, p], [ca.cse(f0)]),
+        ca.Function("E", [x, z, u, p], [ca.cse(e)]),
     )
 
 
