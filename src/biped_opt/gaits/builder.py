@@ -90,19 +90,22 @@ class GaitOptions:
     resolution: float | None = 1e-3
     clearance_window: tuple[float, float] = (0.25, 0.75)
     min_phase_fraction: float = 0.08
-    first_phase_fraction: dict = field(default_factory=lambda: {Gait.WALK: 0.8, Gait.RUN: 0.35})
+    first_phase_fraction: dict = field(default_factory=lambda: {Gait.WALK: 0.8, Gait.RUN: 0.15})
     backend: str = "auto"
 
     def phase_intervals(self, gait: Gait) -> tuple[int, int]:
-        """Intervals of the two phases (defaults: walk (24, 8), run (12, 24)).
+        """Intervals of the two phases (defaults: walk (24, 8), run (6, 30)).
 
         Fine enough that the resolution cap on k (see ``resolution``) leaves the SEA springs
         useful stiffnesses: (16, 6) caps the soft walk's hip at 3.8 N m/rad, where the motor speed
-        limit leaves no converging solve; (24, 8) caps it at 8.6 N m/rad.
+        limit leaves no converging solve; (24, 8) caps it at 8.6 N m/rad.  Running puts most
+        intervals in the stance phase, which the optimum makes long (the flight shrinks to its
+        lower bound at 0.4 m/s): the cap is computed on the nominal mesh, and a stance that
+        grows beyond it leaves the spring modes under-resolved ((12, 20): drift 0.013).
         """
         if self.intervals is not None:
             return self.intervals
-        return (24, 8) if gait is Gait.WALK else (12, 24)
+        return (24, 8) if gait is Gait.WALK else (6, 30)
 
 
 @dataclass
