@@ -4,7 +4,8 @@ Grid (section 3.2 of the paper): walking at 0.1-0.6 m/s and running at 0.1-1.0 m
 0.05 m/s, swing-foot clearances f_h in {0, 0.01, 0.02, 0.03} m, rigid and soft (series-elastic)
 actuation: 240 cases.  --quick runs a coarse grid (0.2, 0.4, 0.6 m/s for both gaits,
 f_h = 0.01 m, rigid and soft: 12 cases).  --gaits, --actuations and --clearances replace the
-grid's lists; --speeds gives the speeds of every selected gait.  Soft cases take minutes each.
+grid's lists; --speeds gives the speeds of every selected gait.  Cases take seconds
+(warm-started walks) to minutes (running, chain starts) each.
 
 Cases of the same gait, actuation and clearance form a chain along the speed: each case is
 warm-started from the previous converged one (and retried from the default guess when that

@@ -397,9 +397,11 @@ crossing speeds:
 - **Joint velocity limit 10 rad/s.**  The paper limits motor speed but gives no number.  Where
   this bound binds, rigid running in particular, it decides which speeds are feasible.
 - **SEA stiffness cap from the mesh.**  k is bounded to [1, 500] N m/rad, one value per joint
-  pair, and further capped at I_m (1/h)^2 so that the motor-spring mode is resolved by the
-  collocation mesh (omega h <= 1).  A soft gait that would want stiffer springs gets the cap,
-  which can lower the soft saving and change K_zz (Fig. 7) compared with the paper's.
+  pair, and further capped so that the fastest spring mode of the free-floating robot is
+  resolved by the collocation mesh (per-interval oscillation error <= 1e-3, omega h <= 1.41 for
+  Radau degree 3).  A soft gait that would want stiffer springs gets the cap (the soft walks'
+  hips and knees do on the default mesh), which changes the soft CoT and K_zz (Fig. 7) compared
+  with the paper's.
 - **Collocation mesh.**  Each phase has only a few Radau intervals (see the settings above).
   A coarse mesh changes the CoT by discretisation error, and in soft gaits it bounds the
   stiffness (previous item).  Transition speeds are interpolated linearly between the grid

@@ -64,7 +64,7 @@ class StudySettings:
         pairs: ``--pair`` option strings (``"JOINT_A:JOINT_B"``); empty: derived from names.
         sagittal: lock the joints that leave the x-z plane (None: loader default).
         intervals: collocation intervals of (first phase, second phase); None: the gait
-            defaults (walk (16, 6), run (8, 14)).
+            defaults (walk (24, 8), run (6, 30)).
         degree: collocation polynomial degree c.
         max_iter: IPOPT iteration limit of each solve.
         backend: symbolic multibody backend (``"auto"``, ``"pinocchio"``, ``"builtin"``).
