@@ -481,32 +481,6 @@ def build_gait(
     return gp
 
 
-def link_inertias(robot) -> np.ndarray:
-    """Link-side inertia seen by each actuated joint at the reference posture [kg m^2].
-
-    The kinetic energy of a unit rate of the joint with the floating base and the other actuated
-    joints held, the passive joints following the loop closures: ``v^T M v``.
-    """
-    from biped_opt.model.planar import loop_jacobian
-
-    model = robot.model
-    data = model.createData()
-    q = robot.q_reference()
-    M = pin.crba(model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
-    act_v = [int(i) for i in robot.actuated_v_indices]
-    passive = [robot.joint_v_index(j) for j in robot.passive_joints]
-    Jl = loop_jacobian(robot, q) if robot.loops else np.zeros((0, model.nv))
-    out = []
-    for j in act_v:
-        v = np.zeros(model.nv)
-        v[j] = 1.0
-        if passive and Jl.shape[0]:
-            v[passive] = np.linalg.lstsq(Jl[:, passive], -Jl[:, j], rcond=None)[0]
-        out.append(float(v @ M @ v))
-    return np.array(out)
-
-
 def spring_mode_frequency(robot, k_joint, q: np.ndarray | None = None) -> float:
     """Highest natural frequency of the series-elastic robot, linearised about rest [rad/s].
 

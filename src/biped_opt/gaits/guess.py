@@ -136,6 +136,7 @@ def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = Non
     the stiffness bounds [N m/rad].
     """
     from biped_opt.ocp import Block, DirectCollocation, Scheme
+    from biped_opt.ocp.collocation import _lagrange_derivative
 
     nlp = gp_soft.nlp
     act = gp_soft.actuation_model
@@ -156,11 +157,8 @@ def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = Non
     for phase in gp_soft.phases:
         traj = rigid_solution.phase(phase.name)
         col = DirectCollocation(traj.degree, Scheme(traj.scheme))
-        h = traj.h
-        # d/dt at the c + 1 nodes [0, tau_1..tau_c] of the interval polynomial (1/h scaled)
-        from biped_opt.ocp.collocation import _lagrange_derivative
-
-        Dn = _lagrange_derivative(col.nodes, col.nodes) / h  # (c+1, c+1): rows = evaluation node
+        # d/dt at the c + 1 nodes [0, tau_1..tau_c] of the interval polynomial
+        Dn = _lagrange_derivative(col.nodes, col.nodes) / traj.h  # (c+1, c+1), rows: evaluation
         n_int = traj.intervals
         X = np.concatenate([traj.x[:-1, None, :], traj.xc], axis=1)  # (N, c+1, nx) node states
         q, v = X[..., :nq], X[..., nq : nq + nv]
@@ -170,7 +168,7 @@ def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = Non
         tau_b = np.empty((n_int + 1, idx.size))
         tau_b[0] = tau[0, 0]
         tau_b[1:-1] = 0.5 * (tau[1:, 0] + tau[:-1, -1]) if col.endpoint_coincides else tau[1:, 0]
-        tau_b[-1] = tau[-1, -1] if col.endpoint_coincides else tau[-1, -1]
+        tau_b[-1] = tau[-1, -1]
         tau_nodes = tau.copy()
         tau_nodes[:, 0] = tau_b[:-1]
         if col.endpoint_coincides:

@@ -136,8 +136,7 @@ def _record(stages: list, name: str, sol: Solution, calls: list, **extra) -> Non
 
 def _summed_timings(calls: list[Solution]):
     fields = ("t_wall_total", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
-    tot = {f: float(sum(getattr(c.timings, f) for c in calls)) for f in fields}
-    tot["solver_setup"] = float(sum(c.timings.solver_setup for c in calls))
+    tot = {f: float(sum(getattr(c.timings, f) for c in calls)) for f in (*fields, "solver_setup")}
     return dataclass_replace(calls[-1].timings, **tot)
 
 

@@ -432,9 +432,10 @@ def _interval_function(phase: Phase, method: DirectCollocation, n_p: int, sym: t
     u_rep = ca.repmat(uk, 1, c)
     affine = _affine_in_xdot(phase.dynamics)
     if affine is not None:
-        # F(x, xdot) = F0(x) + E(x) xdot, so h F = h F0 + E dx: no 1/h in the NLP.  With a
-        # free duration the 1/h form has curvature ~ 1/h^3 in h, which breaks IPOPT on fine meshes
-        # (measured: a 42-interval gait failed with Error_In_Step_Computation, this form solves it).
+        # F(x, xdot) = F0(x) + E(x) xdot, so h F = h F0 + E dx: no 1/h in the NLP (with a free
+        # duration the 1/h form has curvature ~ 1/h^3 in h).  Not a cure on its own: with the
+        # durations free from the start a rigid (24, 8) walk took 672 iterations in this form
+        # and 258 in the 1/h form; the gait solver fixes the durations first (staged_solve).
         f0, e = affine
         cols = []
         for j in range(c):
