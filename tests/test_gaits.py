@@ -195,11 +195,11 @@ def test_soft_walk_is_cheaper_than_rigid_at_the_same_point(robot, soft_walk_defa
 def test_soft_run_converges_and_is_dynamically_consistent(robot):
     from biped_opt.gaits.verify import CONSISTENT_DRIFT
 
-    # The builtin backend: with the pinocchio backend the same solve (same mesh and guess, the
-    # dynamics equal to 1e-10) stalls in the fixed-k stage (MAX_ITER): soft running is fragile to
-    # round-off-level differences in the IPOPT path, a known limitation (README).
-    opts = GaitOptions(backend="builtin")
-    r = solve_gait(robot, GaitRequest("run", "soft", 0.4, 0.01), opts)
+    # Soft running is sensitive to round-off-level differences in the IPOPT path: with the
+    # builtin backend (dynamics equal to the pinocchio ones to 1e-10) the adaptive-barrier
+    # fixed-k stage hits its iteration cap and the monotone retry converges; with the pinocchio
+    # backend the adaptive attempt converges (README, known limitations).
+    r = solve_gait(robot, GaitRequest("run", "soft", 0.4, 0.01))
     assert r.success, (r.status, r.meta["stages"])
     assert r.meta["verification"]["resim_drift_local"] < CONSISTENT_DRIFT
     # a flight phase exists: the first phase has no contact and a positive duration

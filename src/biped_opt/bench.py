@@ -2,7 +2,7 @@
 
 Everything here measures; nothing changes the gait formulation.  The entry points are
 :func:`run_benchmark` (the whole benchmark as a JSON-able dict), :func:`format_table` and the
-build cache :func:`cached_solver` / :func:`startup_probe`.
+start-up probe of the derivative cache :func:`startup_probe`.
 
 Timings come from IPOPT through casadi's ``record_time`` (:class:`biped_opt.ocp.Timings`):
 ``t_wall_total`` is the wall time of one ``nlpsol`` call [s]; the function-evaluation times
@@ -12,7 +12,6 @@ Timings come from IPOPT through casadi's ``record_time`` (:class:`biped_opt.ocp.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import platform
@@ -29,10 +28,10 @@ import numpy as np
 
 from biped_opt.gaits.builder import GaitOptions, GaitProblem, build_gait
 from biped_opt.gaits.guess import soft_guess_from_rigid
-from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
-from biped_opt.ocp import DirectCollocation, Solution, SolverOptions, solve, transcribe
+from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait, staged_solve
+from biped_opt.ocp import DirectCollocation, Solution, SolverOptions, transcribe
 from biped_opt.ocp.collocation import Graph
-from biped_opt.ocp.solver import row_scaling
+from biped_opt.ocp.solver import _CACHES, CACHE_ENV, _nlpsol, _solver, cached_solver
 
 STANDARD_POINTS: tuple[tuple[str, str], ...] = (
     ("walk", "rigid"),
@@ -68,7 +67,7 @@ class BenchConfig:
     clearance: float = 0.01
     repeats: int = 3
     options: GaitOptions = field(default_factory=GaitOptions)
-    soft_max_iter: int = 600
+    soft_max_iter: int = 1500
     points: tuple[tuple[str, str], ...] = STANDARD_POINTS
     comparisons: bool = True
     codegen: bool = False
@@ -105,9 +104,12 @@ def nlp_size(nlp, options: SolverOptions = DEFAULT_SOLVER, warm: bool = False) -
     """Variables, constraints and the non-zeros of the constraint Jacobian and of the
     Lagrangian Hessian (upper triangle, as IPOPT stores it) from the nlpsol's own functions.
 
-    The solver must exist already (after a :func:`biped_opt.ocp.solve` with ``options``).
+    The solver must exist already in this thread (after a solve of an NLP of the same
+    structure with ``options``).
     """
-    solver, _ = nlp._solvers[(options, warm)]
+    solver = cached_solver(nlp, options, warm) or cached_solver(nlp, None, warm)
+    if solver is None:
+        raise RuntimeError("nlp_size: no solver of this NLP structure and options exists yet")
     jac = solver.get_function("nlp_jac_g")
     out = {"variables": int(nlp.n_w), "constraints": int(nlp.n_g)}
     out["jac_nnz"] = int(jac.sparsity_out(jac.name_out().index("jac_g_x")).nnz())
@@ -161,24 +163,32 @@ def _build(robot, gait: str, actuation: str, speed: float, cfg: BenchConfig, opt
     return gp, time.perf_counter() - t0
 
 
-def _repeat(nlp, options: SolverOptions, repeats: int) -> list[Solution]:
-    """``repeats`` solves from ``nlp.guess``; the first creates the solver."""
-    return [solve(nlp, options) for _ in range(max(int(repeats), 1))]
+def _repeat(gp: GaitProblem, options: SolverOptions, repeats: int) -> list[Solution]:
+    """``repeats`` staged solves (:func:`biped_opt.gaits.solve.staged_solve`) from the
+    problem's guess; the first creates the solvers (later ones find them in the cache)."""
+    x0 = gp.nlp.guess.copy()
+    out = []
+    for _ in range(max(int(repeats), 1)):
+        gp.nlp.guess = x0.copy()
+        out.append(staged_solve(gp, options, stages=[]))
+    return out
 
 
 def bench_point(robot, gait: str, actuation: str, cfg: BenchConfig) -> dict[str, Any]:
     """Measure one standard point (see the module docstring and issue 7 part 1).
 
-    Soft points use the rigid-to-soft homotopy of :func:`biped_opt.gaits.solve.solve_gait`:
-    the rigid gait of the same stride is solved once (``rigid_seed_s``) and seeds the soft
-    NLP, whose solve alone is what ``median_solve_s`` times.
+    Each repeat is the gait solver's staged solve of the point from its default guess (soft:
+    from the rigid-to-soft lift of the rigid solution of the same stride, solved once and
+    reported as ``rigid_seed_s``); ``median_solve_s`` is the IPOPT wall time summed over the
+    stages of one repeat.  ``build_s`` = transcription + creation of the solvers (the first
+    repeat's; later repeats reuse them).
     """
     sopts = solver_options(actuation, cfg)
     gp, build_s = _build(robot, gait, actuation, cfg.speed, cfg)
     extra: dict[str, Any] = {}
     if actuation == "soft":
         rigid, _ = _build(robot, gait, "rigid", cfg.speed, cfg)
-        seed = solve(rigid.nlp, DEFAULT_SOLVER)
+        seed = staged_solve(rigid, DEFAULT_SOLVER, stages=[])
         extra = {
             "rigid_seed_s": float(seed.timings.t_wall_total),
             "rigid_seed_status": seed.status.value,
@@ -186,7 +196,9 @@ def bench_point(robot, gait: str, actuation: str, cfg: BenchConfig) -> dict[str,
         }
         if seed.success:
             soft_guess_from_rigid(gp, seed)
-    sols = _repeat(gp.nlp, sopts, cfg.repeats)
+    t0 = time.perf_counter()
+    sols = _repeat(gp, sopts, cfg.repeats)
+    first_wall = (time.perf_counter() - t0) if len(sols) == 1 else None
     setup = sols[0].timings.solver_setup
     out = {"gait": gait, "actuation": actuation, "speed": cfg.speed, "clearance": cfg.clearance}
     out.update(nlp_size(gp.nlp, sopts))
@@ -196,6 +208,8 @@ def bench_point(robot, gait: str, actuation: str, cfg: BenchConfig) -> dict[str,
         build_s=float(build_s + setup),
     )
     out.update(_summary(sols))
+    if first_wall is not None:
+        out["first_wall_s"] = float(first_wall)
     out.update(extra)
     out.update(warm_start(robot, gait, actuation, cfg, sopts))
     return out
@@ -272,7 +286,7 @@ def _accuracy(gp: GaitProblem, sol: Solution) -> dict[str, Any]:
 
 
 def _variant_row(name: str, gp, build_s: float, sopts, cfg, accuracy: bool) -> dict[str, Any]:
-    sols = _repeat(gp.nlp, sopts, cfg.repeats)
+    sols = _repeat(gp, sopts, cfg.repeats)
     row = {"name": name}
     row.update(nlp_size(gp.nlp, sopts))
     row["build_s"] = float(build_s + sols[0].timings.solver_setup)
@@ -314,8 +328,7 @@ def run_comparisons(robot, cfg: BenchConfig, log=print) -> list[dict[str, Any]]:
         t0 = time.perf_counter()
         gp = plain()()
         build = time.perf_counter() - t0
-        cache = Path(os.environ.get("TMPDIR", "/tmp")) / "biped_opt_bench_codegen"
-        _, info = cached_solver(gp.nlp, DEFAULT_SOLVER, cache_dir=cache, kind="so")
+        _, info = compiled_solver(gp.nlp, DEFAULT_SOLVER)
         row = _variant_row("codegen C (gcc -O1)", gp, build, DEFAULT_SOLVER, cfg, False)
         row["build_s"] = float(build + info["setup_s"])
         row["codegen"] = info
@@ -335,104 +348,54 @@ def _gait(name: str):
 # ------------------------------------------------------------------------- build cache
 
 
-def default_cache_dir() -> Path:
-    """``$BIPED_OPT_CACHE`` or ``$XDG_CACHE_HOME/biped_opt`` (default ``~/.cache/biped_opt``)."""
-    env = os.environ.get("BIPED_OPT_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "biped_opt"
-
-
-def structure_key(nlp, options: SolverOptions, kind: str, x0: np.ndarray | None = None) -> str:
-    """sha256 of the NLP's expression graph (``Function([w], [f, g]).serialize()``), the
-    starting point of the row scaling, the Hessian mode, ``expand`` and the casadi version."""
-    h = hashlib.sha256()
-    h.update(ca.Function("nlp", [nlp.w], [nlp.f, nlp.g]).serialize().encode())
-    if options.constraint_scaling:
-        x = nlp.guess if x0 is None else x0
-        h.update(np.ascontiguousarray(np.clip(x, nlp.lbx, nlp.ubx), dtype=float).tobytes())
-    h.update(f"{kind}|{options.hessian.value}|{options.expand}|{ca.__version__}".encode())
-    return h.hexdigest()
-
-
-def cached_solver(
+def compiled_solver(
     nlp,
     options: SolverOptions = DEFAULT_SOLVER,
     cache_dir: Path | str | None = None,
-    kind: str = "serialized",
     compile_timeout: float = 3600.0,
 ) -> tuple[ca.Function, dict[str, Any]]:
-    """The IPOPT nlpsol of ``nlp`` (cold start, no warm start), from the cache when present.
-
-    ``kind="serialized"`` stores the whole nlpsol (expanded derivative functions included)
-    with ``Function.save``; ``kind="so"`` generates C of the NLP functions and compiles them
-    with ``gcc -O1`` into a shared library loaded by ``nlpsol(..., "<file>.so")``.  Either way
-    the row scaling vector is stored next to it.  The solver is installed in the NLP's solver
-    cache so :func:`biped_opt.ocp.solve` with ``options`` uses it.
+    """The cold-start IPOPT solver of ``nlp`` with its functions generated as C and compiled
+    with ``gcc -O1`` into a shared library (kept in ``cache_dir`` by the NLP's structure key and
+    loaded from there when present); installed in this thread's solver cache so that
+    :func:`biped_opt.ocp.solve` with ``options`` uses it.
 
     Returns:
-        ``(solver, info)``; info has ``hit`` (bool), ``key``, ``setup_s`` (create or load
-        [s]) and, on a miss, the file size [bytes].
+        ``(solver, info)``; info has ``hit`` (bool), ``key``, ``setup_s`` (create or load [s])
+        and, on a miss, ``generate_s``, ``compile_s`` and the sizes [bytes].
     """
-    if kind not in ("serialized", "so"):
-        raise ValueError(f"kind must be 'serialized' or 'so', got {kind!r}")
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    cache.mkdir(parents=True, exist_ok=True)
+    folder = Path(cache_dir or os.environ.get("TMPDIR", "/tmp")) / "biped_opt_codegen"
+    folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    x0 = np.clip(nlp.guess, nlp.lbx, nlp.ubx)
-    key = structure_key(nlp, options, kind, x0)
-    stem = cache / key
-    path = stem.with_suffix(".casadi" if kind == "serialized" else ".so")
-    scale_path = stem.with_suffix(".scale.npy")
+    key = nlp.structure_key()
+    path = folder / f"{key}.so"
     ipopt_opts = {
         "ipopt": options.ipopt(False),
         "print_time": False,
         "record_time": True,
         "error_on_fail": False,
     }
-    hit = path.exists() and scale_path.exists()
-    info: dict[str, Any] = {"hit": bool(hit), "key": key, "kind": kind}
-    if hit:
-        scale = np.load(scale_path)
-        if kind == "serialized":
-            solver = ca.Function.load(str(path))
-        else:
-            solver = ca.nlpsol("ipopt_solver", "ipopt", str(path), ipopt_opts)
-    else:
-        if options.constraint_scaling and nlp.n_g:
-            scale = row_scaling(nlp, x0)
-            g = nlp.g * ca.DM(scale)
-        else:
-            scale = np.ones(nlp.n_g)
-            g = nlp.g
-        opts = dict(ipopt_opts, expand=bool(options.expand))
-        solver = ca.nlpsol("ipopt_solver", "ipopt", {"x": nlp.w, "f": nlp.f, "g": g}, opts)
-        tmp = stem.with_suffix(f".tmp{os.getpid()}")
-        if kind == "serialized":
-            solver.save(str(tmp))
-        else:
-            c_file = stem.with_suffix(".c")
-            t_gen = time.perf_counter()
-            solver.generate_dependencies(c_file.name, {"with_header": False})
-            Path(c_file.name).replace(c_file)
-            info["generate_s"] = time.perf_counter() - t_gen
-            info["c_bytes"] = c_file.stat().st_size
-            t_cc = time.perf_counter()
-            subprocess.run(
-                ["gcc", "-O1", "-fPIC", "-shared", "-w", str(c_file), "-o", str(tmp)],
-                check=True,
-                timeout=compile_timeout,
-            )
-            info["compile_s"] = time.perf_counter() - t_cc
-            c_file.unlink()
-            solver = ca.nlpsol("ipopt_solver", "ipopt", str(tmp.replace(path)), ipopt_opts)
-        if tmp.exists():
-            tmp.replace(path)
-        np.save(scale_path, scale)
+    info: dict[str, Any] = {"hit": path.exists(), "key": key, "kind": "so"}
+    if not path.exists():
+        solver = _nlpsol(nlp, options, False)
+        c_file = folder / f"{key}.c"
+        t_gen = time.perf_counter()
+        solver.generate_dependencies(c_file.name, {"with_header": False})
+        Path(c_file.name).replace(c_file)
+        info["generate_s"] = time.perf_counter() - t_gen
+        info["c_bytes"] = c_file.stat().st_size
+        tmp = folder / f".{key}.{os.getpid()}.so"
+        t_cc = time.perf_counter()
+        subprocess.run(
+            ["gcc", "-O1", "-fPIC", "-shared", "-w", str(c_file), "-o", str(tmp)],
+            check=True,
+            timeout=compile_timeout,
+        )
+        info["compile_s"] = time.perf_counter() - t_cc
+        c_file.unlink()
+        tmp.replace(path)
         info["bytes"] = path.stat().st_size
-    nlp._row_scale = scale
-    nlp._solvers[(options, False)] = (solver, scale)
+    solver = ca.nlpsol("ipopt_solver", "ipopt", str(path), ipopt_opts)
+    _CACHES.solvers[(key, options, False)] = solver
     info["setup_s"] = time.perf_counter() - t0
     return solver, info
 
@@ -444,11 +407,15 @@ def startup_probe(
     cache_dir: str | None = None,
     robot: str = "softlegs",
 ) -> dict[str, Any]:
-    """What a fresh process pays before and during its first solve, with the build cache.
+    """What a fresh process pays before and during its first solve, with the derivative cache
+    ``$BIPED_OPT_CACHE`` set to ``cache_dir``.
 
-    Returns import, build (symbolic + transcription), solver (create or load) and solve
-    wall times [s], the cache hit flag and the solve status.
+    Returns import, build (symbolic + transcription), solver (derivatives generated or loaded,
+    nlpsol created) and staged-solve wall times [s], where the derivatives came from and the
+    solve status.
     """
+    if cache_dir is not None:
+        os.environ[CACHE_ENV] = str(cache_dir)
     t0 = time.perf_counter()
     import biped_opt
 
@@ -457,18 +424,24 @@ def startup_probe(
     t1 = time.perf_counter()
     gp = build_gait(rob, gait, actuation, 0.4, 0.01, GaitOptions(intervals=intervals))
     t_build = time.perf_counter() - t1
-    _, info = cached_solver(gp.nlp, DEFAULT_SOLVER, cache_dir=cache_dir)
-    sol = solve(gp.nlp, DEFAULT_SOLVER)
+    t2 = time.perf_counter()
+    _solver(gp.nlp, DEFAULT_SOLVER, False, np.clip(gp.nlp.guess, gp.nlp.lbx, gp.nlp.ubx))
+    t_solver = time.perf_counter() - t2
+    source = gp.nlp.solver_setup.get("source")
+    sol = staged_solve(gp, DEFAULT_SOLVER, stages=[])
+    folder = Path(cache_dir) if cache_dir else None
+    size = sum(f.stat().st_size for f in folder.glob("*.casadi")) if folder else None
     return {
         "import_s": t_import,
         "build_s": t_build,
-        "solver_s": info["setup_s"],
+        "solver_s": t_solver,
         "solve_s": float(sol.timings.t_wall_total),
         "first_solution_s": time.perf_counter() - t0,
-        "hit": info["hit"],
+        "hit": source == "disk",
+        "source": source,
         "status": sol.status.value,
         "iterations": int(sol.iterations),
-        "cache_bytes": info.get("bytes"),
+        "cache_bytes": size,
     }
 
 
@@ -532,7 +505,10 @@ def run_benchmark(cfg: BenchConfig | None = None, log=print) -> dict[str, Any]:
         log("build cache: cold and warm start-up in fresh processes ...")
         with tempfile.TemporaryDirectory(prefix="biped_opt_cache_") as tmp:
             cache = measure_cache(tmp, cfg.options.intervals, cfg.robot)
-        cache["kind"] = "serialized nlpsol (Function.save), keyed by sha256 of the NLP graph"
+        cache["kind"] = (
+            "derivative functions (Function.save) in $BIPED_OPT_CACHE, keyed by the sha256 of"
+            " the NLP graph"
+        )
     return {
         "machine": machine_info(),
         "config": {

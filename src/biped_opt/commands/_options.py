@@ -17,7 +17,7 @@ def add_discretisation_arguments(
         nargs=2,
         default=None,
         metavar=("N1", "N2"),
-        help="collocation intervals of the two phases (default: walk 16 6, run 8 14)",
+        help="collocation intervals of the two phases (default: walk 24 8, run 6 30)",
     )
     parser.add_argument("--degree", type=int, default=3, help="collocation degree c")
     if max_iter:

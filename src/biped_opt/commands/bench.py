@@ -1,10 +1,12 @@
-"""Benchmark gait solves: NLP sizes, build and solve times, variants, build cache.
+"""Benchmark gait solves: NLP sizes, build and solve times, variants, derivative cache.
 
 Solves the four standard points (walk and run at 0.4 m/s, f_h = 0.01 m, rigid and soft)
---repeats times from the default guess (soft: seeded by the rigid gait, the soft solve timed
-alone), then a solve warm-started from 0.38 m/s; compares implicit vs explicit dynamics, SX vs
-MX graphs, MUMPS vs SPRAL, collocation degree and mesh on the rigid walk; and measures the
-build cache in two fresh processes.  Prints tables and writes JSON (see biped_opt.bench).
+--repeats times from the default guess with the gait solver's staged solve (soft: seeded by the
+rigid gait of the same stride, the soft solve timed alone; the first repeat creates the
+solvers, later ones reuse them), then a solve warm-started from 0.38 m/s; compares implicit vs
+explicit dynamics, SX vs MX graphs, MUMPS vs SPRAL, collocation degree and mesh on the rigid
+walk; and measures the start-up of two fresh processes sharing a derivative cache
+($BIPED_OPT_CACHE).  Prints tables and writes JSON (see biped_opt.bench).
 
 examples:
   biped-opt bench --out bench.json
@@ -20,7 +22,7 @@ from pathlib import Path
 from biped_opt.commands._options import add_discretisation_arguments, intervals_from_args
 
 NAME = "bench"
-HELP = "benchmark gait solves (sizes, timings, variants, build cache) and write JSON"
+HELP = "benchmark gait solves (sizes, timings, variants, derivative cache) and write JSON"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=3, help="solves per point (default 3)")
     add_discretisation_arguments(parser, backend=False, max_iter=False)
     parser.add_argument(
-        "--soft-max-iter", type=int, default=600, help="IPOPT iteration cap of soft solves"
+        "--soft-max-iter",
+        type=int,
+        default=1500,
+        help="IPOPT iteration cap of each soft solve stage (default 1500, as the gait solver)",
     )
     parser.add_argument(
         "--points",

@@ -342,7 +342,8 @@ def build_gait(
 
     def cost_fn(nz: int) -> ca.Function:
         z = SX.sym("z", nz)
-        return ca.Function("cot_rate", [b.x, b.u, z, b.p], [cost_scale * ca.sumsqr(b.u)])
+        # ||u||^2 [N^2 m^2]; the factor 1 / (m g L) of eq. (7) is the problem's objective_scale
+        return ca.Function("torque_squared", [b.x, b.u, z, b.p], [ca.sumsqr(b.u)])
 
     def make_phase(name, feet, n, duration, extra_path=(), start=(), end=()):
         cs = b.contact_set(feet)
@@ -454,6 +455,7 @@ def build_gait(
         parameters=parameters,
         periodicity=Periodicity(permutation=Pi, excluded=(0,)),
         total_duration=T,
+        objective_scale=cost_scale,
     )
     gp = GaitProblem(
         robot=robot,
@@ -474,7 +476,14 @@ def build_gait(
     guess = default_guess(gp)
     # Periodicity projection Z of eq. (10): directions not implied by the invariants that hold
     # at both ends of the half cycle (stance foot through walking, loop closures always).
-    Z = _periodicity_projection(b, preserved, preserved_skip, guess.initial_state_of(gp), Pi)
+    # Any Z whose columns complement the invariants' row space gives the same feasible set (the
+    # invariants hold at both ends), so Z is computed at a posture that does not depend on the
+    # stride (then the NLP graph does not either and solvers are shared across speeds); the
+    # guess's initial state is the fallback when the invariants are singular there.
+    try:
+        Z = _periodicity_projection(b, preserved, preserved_skip, _projection_state(b), Pi)
+    except ProblemDefinitionError:
+        Z = _periodicity_projection(b, preserved, preserved_skip, guess.initial_state_of(gp), Pi)
     problem.periodicity = Periodicity(permutation=Pi, excluded=(0,), projection=Z)
     gp.nlp = transcribe(problem, DirectCollocation(degree=options.degree, scheme=options.scheme))
     guess.apply(gp)
@@ -544,6 +553,18 @@ def _resolved_stiffness(robot, act, step: float, h: float) -> np.ndarray:
     for i in range(P.shape[1]):
         shape[i] = target / spring_mode_frequency(robot, P[:, i]) ** 2
     return shape * target / spring_mode_frequency(robot, P @ shape) ** 2
+
+
+def _projection_state(b: _Builder) -> np.ndarray:
+    """The robot's reference posture at rest (springs undeflected), as a state [m, rad, m/s,
+    rad/s]: it does not depend on speed or clearance, so neither does the NLP's graph."""
+    q = ca.DM(np.asarray(b.robot.q_reference(), dtype=float))
+    v = ca.DM.zeros(b.robot.model.nv)
+    if b.act.is_elastic:
+        x = b.act.join(q, v, b.act.chi(q), ca.DM.zeros(b.act.na))
+    else:
+        x = b.act.join(q, v)
+    return np.asarray(ca.DM(x), dtype=float).reshape(-1)
 
 
 def _periodicity_projection(

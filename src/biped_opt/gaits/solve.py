@@ -31,12 +31,19 @@ class GaitRequest:
 
 
 DEFAULT_SOLVER = SolverOptions(
-    max_iter=1500, tol=1e-6, acceptable_tol=1e-4, constraint_scaling=True
+    max_iter=1500,
+    tol=1e-6,
+    acceptable_tol=1e-4,
+    constraint_scaling=True,
+    mu_strategy="adaptive",
 )
 """IPOPT settings of gait solves: row-equilibrated constraints (rigid walk (10, 4): 57 instead of
 85 iterations).  The objective is not scaled: with IPOPT's ``obj_scaling_factor`` = 100 the soft
 walk (24, 8) stalls at a constraint violation of 1e-6 (MAX_ITER), unscaled it is optimal in 340
-iterations."""
+iterations.  The barrier parameter follows IPOPT's adaptive strategy: on the standard points at
+0.4 m/s the monotone strategy needed 81 (rigid walk), 285 to 1500 (soft walk fixed-k stage,
+depending on round-off: it stalls with line-search step sizes near 5e-4 at mu = 1e-7) and 1447
+(rigid run) iterations, the adaptive one 79, 102 and about 400."""
 
 
 def solve_gait(
@@ -206,16 +213,13 @@ def staged_solve(
     try:
         x0 = np.clip(x0, nlp.lbx, nlp.ubx)
         saved = _fixed(nlp, d_idx + k_idx, x0[d_idx + k_idx])
-        if warm_start is not None:
-            sol = solve(nlp, solver, initial_guess=x0, warm_start=warm_start)
-        else:
-            sol = solve(nlp, solver, initial_guess=x0)
-        _record(stages, first, sol, calls)
+        sol = _solve_with_fallback(nlp, solver, x0, warm_start, stages, calls, first)
         if k_idx:
             _restore(nlp, [r for r in saved if r[0] in k_idx])
             if sol.success:
-                sol = solve(nlp, solver, warm_start=sol)
-                _record(stages, "stiffness released", sol, calls)
+                sol = _solve_with_fallback(
+                    nlp, solver, None, sol, stages, calls, "stiffness released"
+                )
         if free_time and sol.success:
             sol = _optimise_switch_time(
                 nlp,
@@ -232,6 +236,40 @@ def staged_solve(
     return dataclass_replace(
         sol, iterations=int(sum(c.iterations for c in calls)), timings=_summed_timings(calls)
     )
+
+
+ADAPTIVE_ATTEMPT_ITERATIONS = 600
+"""Iteration cap of a stage's first attempt with the adaptive barrier strategy when a monotone
+retry follows (see :func:`_solve_with_fallback`)."""
+
+
+def _solve_with_fallback(nlp, solver, x0, warm_start, stages, calls, name) -> Solution:
+    """One stage: IPOPT with ``solver``; with the adaptive barrier strategy, a failed attempt
+    (capped at :data:`ADAPTIVE_ATTEMPT_ITERATIONS`) is retried from the same start with the
+    monotone strategy and the full iteration budget.
+
+    Why: which strategy converges depends on round-off.  Measured at 0.4 m/s, f_h 0.01 m: the
+    soft walk's fixed-k stage is optimal with the adaptive strategy in 102 iterations and hits
+    MAX_ITER with the monotone one (line-search steps near 5e-4 at mu = 1e-7); the soft run's
+    fixed-k stage with the builtin backend hits MAX_ITER adaptive and converges monotone.
+    """
+    first = solver
+    retry = solver.mu_strategy == "adaptive"
+    if retry:
+        first = dataclass_replace(
+            solver, max_iter=min(int(solver.max_iter), ADAPTIVE_ATTEMPT_ITERATIONS)
+        )
+    sol = solve(nlp, first, initial_guess=x0, warm_start=warm_start)
+    _record(stages, name, sol, calls)
+    if not sol.success and retry:
+        sol = solve(
+            nlp,
+            dataclass_replace(solver, mu_strategy="monotone"),
+            initial_guess=x0,
+            warm_start=warm_start,
+        )
+        _record(stages, name + " (monotone retry)", sol, calls)
+    return sol
 
 
 def _switch_gradient(sol: Solution, d_idx) -> float:

@@ -377,7 +377,11 @@ class Periodicity:
 @dataclass(eq=False)
 class Problem:
     """A multi-phase OCP: phases in time order, the transitions between consecutive phases,
-    static parameters, optional periodicity / cycle constraints and total duration [s]."""
+    static parameters, optional periodicity / cycle constraints and total duration [s].
+
+    ``objective_scale`` [-] multiplies the summed phase costs.  It and the total duration are
+    numbers, not part of the NLP's expression graph (they enter as NLP parameters and bounds), so
+    problems that differ only in them share one compiled solver."""
 
     phases: Sequence[Phase]
     transitions: Sequence[Transition] = ()
@@ -385,8 +389,13 @@ class Problem:
     periodicity: Periodicity | None = None
     cycle_constraints: Sequence[CycleConstraint] = ()
     total_duration: float | None = None
+    objective_scale: float = 1.0
 
     def __post_init__(self) -> None:
+        if not np.isfinite(self.objective_scale) or self.objective_scale <= 0:
+            raise ProblemDefinitionError(
+                f"objective_scale must be a finite number > 0, got {self.objective_scale!r}"
+            )
         self.phases = tuple(self.phases)
         self.transitions = tuple(self.transitions)
         self.parameters = tuple(self.parameters)

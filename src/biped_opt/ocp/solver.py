@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import threading
 import time
+import warnings
 from dataclasses import dataclass
 from enum import Enum
+from pathlib import Path
 from typing import Any, Literal
 
 import casadi as ca
@@ -14,7 +18,16 @@ from biped_opt.errors import ProblemDefinitionError, SolverError
 from biped_opt.ocp.solution import PhaseTrajectory, Solution, Status, Timings
 from biped_opt.ocp.transcription import NLP, Block
 
-__all__ = ["Hessian", "SolverOptions", "guess_from_solution", "solve"]
+__all__ = [
+    "CACHE_ENV",
+    "Hessian",
+    "SolverOptions",
+    "cache_dir",
+    "cached_solver",
+    "clear_solver_cache",
+    "guess_from_solution",
+    "solve",
+]
 
 
 class Hessian(Enum):
@@ -46,6 +59,7 @@ class SolverOptions:
     print_level: int = 0
     hessian: Hessian = Hessian.EXACT
     mu_init: float = 0.1
+    mu_strategy: Literal["monotone", "adaptive"] = "monotone"
     warm_start_mu_init: float = 1e-6
     warm_start_bound_push: float = 1e-9
     warm_start_mult_bound_push: float = 1e-9
@@ -59,6 +73,10 @@ class SolverOptions:
         if self.linear_solver not in ("mumps", "spral"):
             raise SolverError(
                 f"linear_solver must be 'mumps' or 'spral', got {self.linear_solver!r}"
+            )
+        if self.mu_strategy not in ("monotone", "adaptive"):
+            raise SolverError(
+                f"mu_strategy must be 'monotone' or 'adaptive', got {self.mu_strategy!r}"
             )
         if not isinstance(self.hessian, Hessian):
             raise SolverError(
@@ -78,6 +96,7 @@ class SolverOptions:
             "print_level": int(self.print_level),
             "hessian_approximation": self.hessian.value,
             "mu_init": float(self.mu_init),
+            "mu_strategy": self.mu_strategy,
             "obj_scaling_factor": float(self.objective_scaling),
             "sb": "yes",
         }
@@ -97,12 +116,21 @@ class SolverOptions:
         return opts
 
 
-def row_scaling(nlp: NLP, w: np.ndarray) -> np.ndarray:
+def row_scaling(nlp: NLP, w: np.ndarray, jac_g: ca.Function | None = None) -> np.ndarray:
     """Row equilibration of the constraints: ``D_i = 1 / ||dg_i/dw||`` at ``w`` (clipped to
     [1e-6, 1e3]; 1 for empty rows).  Scaling the rows of ``g`` changes neither the feasible set
-    nor the optimum, only the conditioning IPOPT sees."""
-    jac = ca.Function("jac_g_scaling", [nlp.w], [ca.jacobian(nlp.g, nlp.w)])
-    J = jac(np.asarray(w, dtype=float)).sparse().tocsr()
+    nor the optimum, only the conditioning IPOPT sees.
+
+    ``jac_g``: the solver's own Jacobian function ``(x, p) -> (g, J)`` with ``p = [c; D]``
+    (evaluated at D = 1); default: a Jacobian function built here."""
+    w = np.asarray(w, dtype=float)
+    if jac_g is not None:
+        J = jac_g(w, np.concatenate([nlp.c_value, np.ones(nlp.n_g)]))[1]
+    else:
+        J = ca.Function("jac_g_scaling", [nlp.w, nlp.c], [ca.jacobian(nlp.g, nlp.w)])(
+            w, nlp.c_value
+        )
+    J = J.sparse().tocsr()
     norms = np.sqrt(np.asarray(J.multiply(J).sum(axis=1)).ravel())
     scale = np.ones(nlp.n_g)
     nz = norms > 0
@@ -110,36 +138,168 @@ def row_scaling(nlp: NLP, w: np.ndarray) -> np.ndarray:
     return scale
 
 
+_CACHE_SIZE = 8
+
+
+class _Caches(threading.local):
+    """Per-thread caches (a casadi Function's work memory is not shared between threads).
+
+    ``solvers``: IPOPT solvers by (NLP structure, options, warm).  Problems of one structure (a
+    gait at another speed or clearance value) reuse the solver, whose creation (mostly the
+    derivatives' generation) costs about 9 s for a (24, 8) walk, while a warm-started solve
+    takes well under a second.  ``derivatives``: gradient, constraint Jacobian and Hessian of
+    the Lagrangian by NLP structure, reused by a solver with other IPOPT options (cold vs warm
+    start)."""
+
+    def __init__(self) -> None:
+        self.solvers: dict[tuple, ca.Function] = {}
+        self.derivatives: dict[tuple, Any] = {}
+
+
+_CACHES = _Caches()
+
+
+def _remember(cache: dict, key: tuple, value: Any) -> None:
+    cache.pop(key, None)
+    cache[key] = value
+    while len(cache) > _CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+
+
+def cached_solver(
+    nlp: NLP, options: SolverOptions | None = None, warm: bool = False
+) -> ca.Function | None:
+    """The IPOPT solver this thread keeps for ``nlp``'s structure and ``options`` (any options
+    when None; None if no solver was created yet); its functions (``nlp_jac_g``,
+    ``nlp_hess_l``) give the NLP's sparsity."""
+    key = nlp.structure_key()
+    if options is not None:
+        return _CACHES.solvers.get((key, options, warm))
+    for (structure, _, w), solver in reversed(_CACHES.solvers.items()):
+        if structure == key and w == warm:
+            return solver
+    return None
+
+
+def clear_solver_cache() -> None:
+    """Forget the solvers and derivative functions this thread keeps."""
+    _CACHES.solvers.clear()
+    _CACHES.derivatives.clear()
+
+
 def _solver(
     nlp: NLP, options: SolverOptions, warm: bool, x0: np.ndarray
 ) -> tuple[ca.Function, np.ndarray, float]:
-    key = (options, warm)
-    if key in nlp._solvers:
-        solver, scale = nlp._solvers[key]
-        return solver, scale, 0.0
+    """The IPOPT solver of ``nlp`` and its row scaling vector; the last value is the time spent
+    creating the solver [s] (0 when it came from the cache).
+
+    The solver's parameter vector is ``[c; D]``: the NLP constants and the row scaling D, so
+    the same solver serves every NLP of the same structure with its own constants and scaling.
+    """
     t0 = time.perf_counter()
-    opts = {
+    solver = _nlpsol(nlp, options, warm)
+    if options.constraint_scaling and nlp.n_g:
+        scale = getattr(nlp, "_row_scale", None)
+        if scale is None:
+            jac = solver.get_function("nlp_jac_g") if solver.has_function("nlp_jac_g") else None
+            scale = row_scaling(nlp, x0, jac)
+            nlp._row_scale = scale
+    else:
+        scale = np.ones(nlp.n_g)
+    return solver, scale, time.perf_counter() - t0
+
+
+def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
+    """The nlpsol of the NLP's structure, from this thread's cache, the disk cache or new."""
+    t0 = time.perf_counter()
+    structure = nlp.structure_key()
+    key = (structure, options, warm)
+    solver = _CACHES.solvers.get(key)
+    if solver is not None:
+        nlp.solver_setup = {"source": "memory", "setup_s": time.perf_counter() - t0}
+        return solver
+    opts: dict[str, Any] = {
         "ipopt": options.ipopt(warm),
         "print_time": False,
         "record_time": True,
         "error_on_fail": False,
         "expand": bool(options.expand),
     }
-    if options.constraint_scaling and nlp.n_g:
-        scale = getattr(nlp, "_row_scale", None)
-        if scale is None:
-            scale = row_scaling(nlp, x0)
-            nlp._row_scale = scale
-        g = nlp.g * ca.DM(scale)
+    dkey = ("nlp", structure, bool(options.expand), options.hessian)
+    derivatives = _CACHES.derivatives.get(dkey)
+    source = "memory"
+    if derivatives is None:
+        derivatives = _load_derivatives(dkey)
+        source = "disk"
+    if derivatives is not None:
+        opts.update(derivatives)
     else:
-        scale = np.ones(nlp.n_g)
-        g = nlp.g
+        source = "generated"
+    d = type(nlp.w).sym("row_scale", nlp.n_g)
+    problem = {"x": nlp.w, "p": ca.vertcat(nlp.c, d), "f": nlp.f, "g": nlp.g * d}
     try:
-        solver = ca.nlpsol("ipopt_solver", "ipopt", {"x": nlp.w, "f": nlp.f, "g": g}, opts)
+        solver = ca.nlpsol("ipopt_solver", "ipopt", problem, opts)
     except RuntimeError as exc:
         raise SolverError(f"could not create the IPOPT solver: {exc}") from None
-    nlp._solvers[key] = (solver, scale)
-    return solver, scale, time.perf_counter() - t0
+    if derivatives is None:
+        names = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g"}
+        if options.hessian is Hessian.EXACT:
+            names["hess_lag"] = "nlp_hess_l"
+        derivatives = {
+            opt: solver.get_function(fn) for opt, fn in names.items() if solver.has_function(fn)
+        }
+        _save_derivatives(dkey, derivatives)
+    _remember(_CACHES.derivatives, dkey, derivatives)
+    _remember(_CACHES.solvers, key, solver)
+    nlp.solver_setup = {"source": source, "setup_s": time.perf_counter() - t0}
+    return solver
+
+
+CACHE_ENV = "BIPED_OPT_CACHE"
+"""Environment variable naming a folder where the derivative functions of every NLP structure
+are kept between processes (unset: only in memory).  Measured on the rigid (24, 8) walk:
+generating them takes about 10 s, loading them 4 s; they take about 0.5 GB per structure."""
+
+
+def cache_dir() -> Path | None:
+    """The folder of the derivative cache (``$BIPED_OPT_CACHE``), or None when it is unset."""
+    env = os.environ.get(CACHE_ENV, "").strip()
+    return Path(env).expanduser() if env else None
+
+
+def _cache_files(dkey: tuple) -> dict[str, Path] | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    _, structure, expand, hessian = dkey
+    stem = f"{structure}-{'sx' if expand else 'mx'}-{hessian.value}"
+    names = ("grad_f", "jac_g") + (("hess_lag",) if hessian is Hessian.EXACT else ())
+    return {n: folder / f"{stem}.{n}.casadi" for n in names}
+
+
+def _load_derivatives(dkey: tuple) -> dict[str, ca.Function] | None:
+    files = _cache_files(dkey)
+    if files is None or not all(f.exists() for f in files.values()):
+        return None
+    try:
+        return {n: ca.Function.load(str(f)) for n, f in files.items()}
+    except RuntimeError:  # a truncated or foreign file: regenerate (and overwrite)
+        return None
+
+
+def _save_derivatives(dkey: tuple, derivatives: dict[str, ca.Function]) -> None:
+    files = _cache_files(dkey)
+    if files is None or set(files) != set(derivatives):
+        return
+    folder = next(iter(files.values())).parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, path in files.items():
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            derivatives[name].save(str(tmp))
+            os.replace(tmp, path)  # atomic: a reader never sees a partial file
+    except OSError as exc:
+        warnings.warn(f"could not write the derivative cache in {folder}: {exc}", stacklevel=3)
 
 
 def guess_from_solution(nlp: NLP, solution: Solution) -> np.ndarray:
@@ -274,7 +434,12 @@ def solve(
     x0 = np.clip(x0, nlp.lbx, nlp.ubx)
     solver, scale, setup = _solver(nlp, options, warm, x0)
     args: dict[str, Any] = dict(
-        x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg * scale, ubg=nlp.ubg * scale
+        x0=x0,
+        p=np.concatenate([nlp.c_value, scale]),
+        lbx=nlp.lbx,
+        ubx=nlp.ubx,
+        lbg=nlp.lbg * scale,
+        ubg=nlp.ubg * scale,
     )
     if warm:
         args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0) / scale)

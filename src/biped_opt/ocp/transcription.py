@@ -111,7 +111,12 @@ class NLP:
 
     Attributes:
         problem, method: what was transcribed and how.
-        w, f, g: casadi symbol / expressions (MX or SX, see ``method.graph``).
+        w, f, g: casadi symbol / expressions (MX or SX, see ``method.graph``); f and g depend
+            on w and on the constant vector ``c``.
+        c, c_value: casadi symbol and numpy value of the NLP's numeric constants (objective scale,
+            inverse duration guesses).  Keeping them out of the graph makes the graph depend only
+            on the problem's structure, so problems that differ in these numbers (and in bounds)
+            share derivatives and solvers (see :meth:`structure_key`).
         lbx, ubx, guess: numpy vectors of the decision vector bounds and initial guess.
         lbg, ubg: numpy vectors of the constraint bounds.
         constraints: list of :class:`ConstraintBlock` in row order.
@@ -124,6 +129,8 @@ class NLP:
         self.w: Any = None
         self.f: Any = None
         self.g: Any = None
+        self.c: Any = None
+        self.c_value = np.zeros(0)
         self.lbx = np.zeros(0)
         self.ubx = np.zeros(0)
         self.guess = np.zeros(0)
@@ -136,6 +143,8 @@ class NLP:
         self._solvers: dict[Any, ca.Function] = {}
         self._fg: ca.Function | None = None
         self._jac: ca.Function | None = None
+        self._structure_key: str | None = None
+        self.solver_setup: dict[str, Any] = {}
 
     # ------------------------------------------------------------------ layout access
     @property
@@ -307,14 +316,28 @@ class NLP:
             self.set_guess(lay.phase, Block.Z, algebraic)
 
     # ------------------------------------------------------------------ numerical evaluation
+    def structure_key(self) -> str:
+        """sha256 of the serialized expression graph of (f, g) in (w, c) and of the casadi version.
+
+        Two NLPs with the same key have the same functions and derivatives; they may differ in
+        bounds, guesses and the constants ``c_value`` (for a gait: speed, clearance value,
+        stride).  Computed once per NLP."""
+        if self._structure_key is None:
+            import hashlib
+
+            h = hashlib.sha256(ca.__version__.encode())
+            h.update(ca.Function("nlp", [self.w, self.c], [self.f, self.g]).serialize().encode())
+            self._structure_key = h.hexdigest()
+        return self._structure_key
+
     def _fg_function(self) -> ca.Function:
         if self._fg is None:
-            self._fg = ca.Function("nlp_fg", [self.w], [self.f, self.g])
+            self._fg = ca.Function("nlp_fg", [self.w, self.c], [self.f, self.g])
         return self._fg
 
     def evaluate(self, w: np.ndarray) -> tuple[float, np.ndarray]:
         """Cost and constraint values at ``w``."""
-        f, g = self._fg_function()(np.asarray(w, dtype=float))
+        f, g = self._fg_function()(np.asarray(w, dtype=float), self.c_value)
         return float(f), np.asarray(g, dtype=float).reshape(-1)
 
     def constraint_violations(self, w: np.ndarray, g: np.ndarray | None = None) -> dict[str, float]:
@@ -336,8 +359,8 @@ class NLP:
         """Dense Jacobian of the equality rows of g (lbg == ubg) at ``w``; columns of variables
         fixed by their bounds (lbx == ubx) are dropped by default (IPOPT removes them)."""
         if self._jac is None:
-            self._jac = ca.Function("nlp_jac_g", [self.w], [ca.jacobian(self.g, self.w)])
-        jac = np.asarray(ca.DM(self._jac(np.asarray(w, dtype=float))).full())
+            self._jac = ca.Function("nlp_jac_g", [self.w, self.c], [ca.jacobian(self.g, self.w)])
+        jac = np.asarray(ca.DM(self._jac(np.asarray(w, dtype=float), self.c_value)).full())
         rows = self.lbg == self.ubg
         cols = ~(self.lbx == self.ubx) if drop_fixed_variables else np.ones(self.n_w, dtype=bool)
         return jac[np.ix_(rows, cols)]
@@ -365,6 +388,14 @@ class _Builder:
         self.lbg: list[np.ndarray] = []
         self.ubg: list[np.ndarray] = []
         self.rows = 0
+        self.c_value: list[float] = []
+        self.c_sym = None
+
+    def add_const(self, value: float) -> Any:
+        """A numeric constant of the NLP: an entry of the symbol ``c`` (set by :func:`transcribe`
+        before the graph is built) whose value lives in ``nlp.c_value``."""
+        self.c_value.append(float(value))
+        return self.c_sym[len(self.c_value) - 1]
 
     def add_var(
         self,
@@ -566,6 +597,11 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
     sym = ca.SX if method.graph is Graph.SX else ca.MX
     w = sym.sym("w", bld.n)
     nlp.w = w
+    # constants: objective scale, then 1 / duration guess of each free-duration phase
+    n_c = 1 + sum(isinstance(ph.duration, FreeDuration) for ph in problem.phases)
+    nlp.c = sym.sym("c", n_c)
+    bld.c_sym = nlp.c
+    objective_scale = bld.add_const(problem.objective_scale)
 
     def mat(vb: VariableBlock) -> Any:
         """Symbolic block as a (size x nodes) matrix, nodes in column order."""
@@ -590,7 +626,7 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
         h = dur / n
         # row scaling of the dynamics by T / T_guess (> 0, 1 for a fixed duration): keeps the
         # residual's derivative w.r.t. a free duration nonzero at a zero-state guess
-        scale = dur / ph.duration_guess
+        scale = dur * bld.add_const(1.0 / ph.duration_guess) if lay.duration is not None else 1.0
         try:
             fint = _interval_function(ph, method, n_p, ca.SX)
         except RuntimeError:  # user functions without SX evaluation: keep MX
@@ -692,9 +728,12 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
             lay = nlp._phases[ph.name]
             total = total + (mat(lay.duration) if lay.duration is not None else float(ph.duration))
         td = float(problem.total_duration)
-        bld.add_con("total_duration", "problem", total - td, 0.0, 0.0)
+        bld.add_con("total_duration", "problem", total, td, td)
 
-    nlp.f = ca.sum1(ca.vertcat(*cost_terms)) if cost_terms else sym(0)
+    if len(bld.c_value) != n_c:
+        raise AssertionError(f"transcribe: {len(bld.c_value)} constants for {n_c} slots")
+    nlp.c_value = np.asarray(bld.c_value, dtype=float)
+    nlp.f = objective_scale * ca.sum1(ca.vertcat(*cost_terms)) if cost_terms else sym(0)
     nlp.g = ca.vertcat(*bld.g) if bld.g else sym(0, 1)
     nlp.lbx = np.concatenate(bld.lb) if bld.lb else np.zeros(0)
     nlp.ubx = np.concatenate(bld.ub) if bld.ub else np.zeros(0)
