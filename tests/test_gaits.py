@@ -306,3 +306,20 @@ def test_custom_point_foot_urdf_walks(tmp_path):
     assert back.meta["robot"] == "pointfoot_biped"
     assert back.meta["verification"]["resim_drift_local"] < 1e-2
     assert back.meta["phases"][1]["contacts"] == ["left", "right"]
+
+
+def test_failed_adaptive_stage_is_retried_monotone(robot, rigid_walk, monkeypatch):
+    """A stage whose adaptive-barrier attempt fails (here: capped at 3 iterations) is solved
+    again from the same start with the monotone strategy, and the result equals the plain
+    solve's optimum."""
+    import biped_opt.gaits.solve as gsolve
+
+    monkeypatch.setattr(gsolve, "ADAPTIVE_ATTEMPT_ITERATIONS", 3)
+    gp = build_gait(robot, "walk", "rigid", 0.4, 0.01, SMALL)
+    stages: list[dict] = []
+    sol = gsolve.staged_solve(gp, gsolve.DEFAULT_SOLVER, stages=stages)
+    assert stages[0]["status"] == "max_iter" and stages[0]["iterations"] == 3
+    assert stages[1]["stage"] == "fixed durations (monotone retry)"
+    assert stages[1]["status"] in ("optimal", "acceptable")
+    assert sol.success
+    assert sol.cost == pytest.approx(rigid_walk.meta["cot"], rel=1e-3)
