@@ -190,7 +190,8 @@ def test_failing_case_is_recorded_with_its_status(tmp_path):
     settings = StudySettings(intervals=(10, 4), max_iter=1)
     study = run_study(tmp_path, [case], settings, workers=1, progress=False)
     rec = json.loads(case_path(tmp_path, case).read_text())
-    assert rec["status"] == "max_iter" and rec["iterations"] == 1
+    # one iteration with the adaptive barrier, one in the monotone retry of the failed stage
+    assert rec["status"] == "max_iter" and rec["iterations"] == 2
     assert rec["resim_drift_local"] is None  # not verified: it did not converge
     assert study["cases"] == 1 and study["converged"] == 0
     assert all("skipped" in f for f in study["figures"].values())
