@@ -43,7 +43,14 @@ FIGURES: dict[str, str] = {
 }
 
 _PREFERRED_CLEARANCE = 0.01  # [m], the paper's Fig. 7
-_DEFAULT_INTERVALS = "gait defaults (walk 16 + 6, run 8 + 14)"
+
+
+def _default_intervals() -> str:
+    from biped_opt.gaits.builder import GaitOptions
+    from biped_opt.gaits.stride import Gait
+
+    walk, run = (GaitOptions().phase_intervals(g) for g in (Gait.WALK, Gait.RUN))
+    return f"gait defaults (walk {walk[0]} + {walk[1]}, run {run[0]} + {run[1]})"
 
 
 def _figure(nrows: int, ncols: int, figsize: tuple[float, float]):
@@ -452,7 +459,7 @@ def write_report(
         f"{', '.join(grid.get('actuations', []))}",
         f"- speeds [m/s]: {', '.join(f'{v:g}' for v in grid.get('speeds', []))}",
         f"- clearances f_h [m]: {', '.join(f'{v:g}' for v in grid.get('clearances', []))}",
-        f"- collocation intervals: {settings.get('intervals') or _DEFAULT_INTERVALS}"
+        f"- collocation intervals: {settings.get('intervals') or _default_intervals()}"
         f", degree {settings.get('degree')}, IPOPT max_iter {settings.get('max_iter')}",
         f"- wall time of this run: {_fmt(study.get('wall_time_s'), 4, ' s')} "
         f"({study.get('solved_this_run', '?')} cases solved in it); sum of the case wall times "
