@@ -28,10 +28,16 @@ import numpy as np
 
 from biped_opt.gaits.builder import GaitOptions, GaitProblem, build_gait
 from biped_opt.gaits.guess import soft_guess_from_rigid
-from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait, staged_solve
+from biped_opt.gaits.solve import (
+    DEFAULT_SOLVER,
+    GaitRequest,
+    solve_gait,
+    stage_solver_options,
+    staged_solve,
+)
 from biped_opt.ocp import DirectCollocation, Solution, SolverOptions, transcribe
 from biped_opt.ocp.collocation import Graph
-from biped_opt.ocp.solver import _CACHES, CACHE_ENV, _nlpsol, _solver, cached_solver
+from biped_opt.ocp.solver import CACHE_ENV, _nlpsol, _solver, cached_solver, install_solver
 
 STANDARD_POINTS: tuple[tuple[str, str], ...] = (
     ("walk", "rigid"),
@@ -166,12 +172,7 @@ def _build(robot, gait: str, actuation: str, speed: float, cfg: BenchConfig, opt
 def _repeat(gp: GaitProblem, options: SolverOptions, repeats: int) -> list[Solution]:
     """``repeats`` staged solves (:func:`biped_opt.gaits.solve.staged_solve`) from the
     problem's guess; the first creates the solvers (later ones find them in the cache)."""
-    x0 = gp.nlp.guess.copy()
-    out = []
-    for _ in range(max(int(repeats), 1)):
-        gp.nlp.guess = x0.copy()
-        out.append(staged_solve(gp, options, stages=[]))
-    return out
+    return [staged_solve(gp, options, stages=[]) for _ in range(max(int(repeats), 1))]
 
 
 def bench_point(robot, gait: str, actuation: str, cfg: BenchConfig) -> dict[str, Any]:
@@ -196,9 +197,7 @@ def bench_point(robot, gait: str, actuation: str, cfg: BenchConfig) -> dict[str,
         }
         if seed.success:
             soft_guess_from_rigid(gp, seed)
-    t0 = time.perf_counter()
     sols = _repeat(gp, sopts, cfg.repeats)
-    first_wall = (time.perf_counter() - t0) if len(sols) == 1 else None
     setup = sols[0].timings.solver_setup
     out = {"gait": gait, "actuation": actuation, "speed": cfg.speed, "clearance": cfg.clearance}
     out.update(nlp_size(gp.nlp, sopts))
@@ -208,8 +207,6 @@ def bench_point(robot, gait: str, actuation: str, cfg: BenchConfig) -> dict[str,
         build_s=float(build_s + setup),
     )
     out.update(_summary(sols))
-    if first_wall is not None:
-        out["first_wall_s"] = float(first_wall)
     out.update(extra)
     out.update(warm_start(robot, gait, actuation, cfg, sopts))
     return out
@@ -354,10 +351,12 @@ def compiled_solver(
     cache_dir: Path | str | None = None,
     compile_timeout: float = 3600.0,
 ) -> tuple[ca.Function, dict[str, Any]]:
-    """The cold-start IPOPT solver of ``nlp`` with its functions generated as C and compiled
-    with ``gcc -O1`` into a shared library (kept in ``cache_dir`` by the NLP's structure key and
-    loaded from there when present); installed in this thread's solver cache so that
-    :func:`biped_opt.ocp.solve` with ``options`` uses it.
+    """The IPOPT solver of ``nlp`` with its functions generated as C and compiled with
+    ``gcc -O1`` into a shared library (kept in ``cache_dir`` by the NLP's structure key and
+    loaded from there when present).  The library is installed in this thread's solver cache
+    for every IPOPT setting a staged solve with ``options`` uses (first attempt, monotone
+    retry, switch-time steps; cold and warm), so :func:`biped_opt.gaits.solve.staged_solve`
+    runs on compiled code throughout.
 
     Returns:
         ``(solver, info)``; info has ``hit`` (bool), ``key``, ``setup_s`` (create or load [s])
@@ -368,12 +367,6 @@ def compiled_solver(
     t0 = time.perf_counter()
     key = nlp.structure_key()
     path = folder / f"{key}.so"
-    ipopt_opts = {
-        "ipopt": options.ipopt(False),
-        "print_time": False,
-        "record_time": True,
-        "error_on_fail": False,
-    }
     info: dict[str, Any] = {"hit": path.exists(), "key": key, "kind": "so"}
     if not path.exists():
         solver = _nlpsol(nlp, options, False)
@@ -394,10 +387,21 @@ def compiled_solver(
         c_file.unlink()
         tmp.replace(path)
         info["bytes"] = path.stat().st_size
-    solver = ca.nlpsol("ipopt_solver", "ipopt", str(path), ipopt_opts)
-    _CACHES.solvers[(key, options, False)] = solver
+    variants = {options, *(o for o in stage_solver_options(options) if o is not None)}
+    for opts in variants:
+        for warm in (False, True):
+            ipopt_opts = {
+                "ipopt": opts.ipopt(warm),
+                "print_time": False,
+                "record_time": True,
+                "error_on_fail": False,
+            }
+            solver = ca.nlpsol("ipopt_solver", "ipopt", str(path), ipopt_opts)
+            install_solver(nlp, opts, warm, solver)
+            if opts == options and not warm:
+                cold = solver
     info["setup_s"] = time.perf_counter() - t0
-    return solver, info
+    return cold, info
 
 
 def startup_probe(

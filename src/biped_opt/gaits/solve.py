@@ -253,23 +253,23 @@ def _solve_with_fallback(nlp, solver, x0, warm_start, stages, calls, name) -> So
     MAX_ITER with the monotone one (line-search steps near 5e-4 at mu = 1e-7); the soft run's
     fixed-k stage with the builtin backend hits MAX_ITER adaptive and converges monotone.
     """
-    first = solver
-    retry = solver.mu_strategy == "adaptive"
-    if retry:
-        first = dataclass_replace(
-            solver, max_iter=min(int(solver.max_iter), ADAPTIVE_ATTEMPT_ITERATIONS)
-        )
+    first, retry = stage_solver_options(solver)
     sol = solve(nlp, first, initial_guess=x0, warm_start=warm_start)
     _record(stages, name, sol, calls)
-    if not sol.success and retry:
-        sol = solve(
-            nlp,
-            dataclass_replace(solver, mu_strategy="monotone"),
-            initial_guess=x0,
-            warm_start=warm_start,
-        )
+    if not sol.success and retry is not None:
+        sol = solve(nlp, retry, initial_guess=x0, warm_start=warm_start)
         _record(stages, name + " (monotone retry)", sol, calls)
     return sol
+
+
+def stage_solver_options(solver: SolverOptions) -> tuple[SolverOptions, SolverOptions | None]:
+    """The IPOPT options of a stage's first attempt and of its retry (None: no retry)."""
+    if solver.mu_strategy != "adaptive":
+        return solver, None
+    first = dataclass_replace(
+        solver, max_iter=min(int(solver.max_iter), ADAPTIVE_ATTEMPT_ITERATIONS)
+    )
+    return first, dataclass_replace(solver, mu_strategy="monotone")
 
 
 def _switch_gradient(sol: Solution, d_idx) -> float:

@@ -26,6 +26,7 @@ __all__ = [
     "cached_solver",
     "clear_solver_cache",
     "guess_from_solution",
+    "install_solver",
     "solve",
 ]
 
@@ -181,6 +182,12 @@ def cached_solver(
     return None
 
 
+def install_solver(nlp: NLP, options: SolverOptions, warm: bool, solver: ca.Function) -> None:
+    """Make :func:`solve` use ``solver`` (same inputs as the solvers made here: ``p = [c; D]``)
+    for ``nlp``'s structure with ``options`` in this thread (e.g. a compiled one)."""
+    _remember(_CACHES.solvers, (nlp.structure_key(), options, warm), solver)
+
+
 def clear_solver_cache() -> None:
     """Forget the solvers and derivative functions this thread keeps."""
     _CACHES.solvers.clear()
@@ -191,7 +198,7 @@ def _solver(
     nlp: NLP, options: SolverOptions, warm: bool, x0: np.ndarray
 ) -> tuple[ca.Function, np.ndarray, float]:
     """The IPOPT solver of ``nlp`` and its row scaling vector; the last value is the time spent
-    creating the solver [s] (0 when it came from the cache).
+    getting both [s] (near 0 when the solver came from the cache and the scaling is known).
 
     The solver's parameter vector is ``[c; D]``: the NLP constants and the row scaling D, so
     the same solver serves every NLP of the same structure with its own constants and scaling.
@@ -225,7 +232,7 @@ def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
         "error_on_fail": False,
         "expand": bool(options.expand),
     }
-    dkey = ("nlp", structure, bool(options.expand), options.hessian)
+    dkey = (structure, bool(options.expand), options.hessian)
     derivatives = _CACHES.derivatives.get(dkey)
     source = "memory"
     if derivatives is None:
@@ -271,7 +278,7 @@ def _cache_files(dkey: tuple) -> dict[str, Path] | None:
     folder = cache_dir()
     if folder is None:
         return None
-    _, structure, expand, hessian = dkey
+    structure, expand, hessian = dkey
     stem = f"{structure}-{'sx' if expand else 'mx'}-{hessian.value}"
     names = ("grad_f", "jac_g") + (("hess_lag",) if hessian is Hessian.EXACT else ())
     return {n: folder / f"{stem}.{n}.casadi" for n in names}
@@ -295,7 +302,7 @@ def _save_derivatives(dkey: tuple, derivatives: dict[str, ca.Function]) -> None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
         for name, path in files.items():
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
             derivatives[name].save(str(tmp))
             os.replace(tmp, path)  # atomic: a reader never sees a partial file
     except OSError as exc:

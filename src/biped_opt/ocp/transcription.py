@@ -140,7 +140,6 @@ class NLP:
         self.build_time_s = 0.0
         self._blocks: dict[tuple[str, Block], VariableBlock] = {}
         self._phases: dict[str, _PhaseLayout] = {}
-        self._solvers: dict[Any, ca.Function] = {}
         self._fg: ca.Function | None = None
         self._jac: ca.Function | None = None
         self._structure_key: str | None = None
