@@ -208,9 +208,10 @@ def test_failures_are_recorded_and_do_not_stop_the_others(tmp_path, capsys):
     failed = records["walk-rigid-v0.200-f0.000"]
     assert [a["warm_start_from"] for a in failed["attempts"]] == ["walk-rigid-v0.100-f0.000", None]
     assert "RuntimeError" in failed["traceback"]
-    # After a failed predecessor, the next case starts from the default guess.
+    # After a failed predecessor, the next case starts from the last converged one before it.
     after = records["walk-rigid-v0.300-f0.000"]
-    assert after["warm_start_from"] is None and after["x0"] == [0.0] * DIM
+    assert after["warm_start_from"] == "walk-rigid-v0.100-f0.000"
+    np.testing.assert_allclose(after["x0"], records["walk-rigid-v0.100-f0.000"]["x"])
     # Failing when warm-started only: the cold retry converged.
     retried = records["walk-soft-v0.300-f0.000"]
     assert retried["cold_retry"] is True and retried["x0"] == [0.0] * DIM
@@ -220,6 +221,26 @@ def test_failures_are_recorded_and_do_not_stop_the_others(tmp_path, capsys):
     again = run_sweep(cases, ToySolver(), tmp_path, workers=1, progress=False)
     assert _comparable(again) == _comparable(table)
     assert {p.name: p.read_bytes() for p in (tmp_path / "cases").glob("*.json")} == before
+    # --retry-failed: the two failed cases are solved again (now they converge), warm-started
+    # from their last converged predecessors; their old records are kept under retried/.
+    fixed = run_sweep(cases, ToySolver(), tmp_path, workers=1, progress=False, retry_failed=True)
+    status = {r["case_id"]: r["status"] for r in fixed}
+    assert set(status.values()) == {"optimal"}
+    records = _records(tmp_path)
+    assert records["walk-rigid-v0.200-f0.000"]["warm_start_from"] == "walk-rigid-v0.100-f0.000"
+    assert records["walk-soft-v0.400-f0.000"]["warm_start_from"] == "walk-soft-v0.300-f0.000"
+    kept = sorted(p.name for p in (tmp_path / "cases" / "retried").iterdir())
+    assert kept == [
+        "walk-rigid-v0.200-f0.000.0.json",
+        "walk-soft-v0.400-f0.000.0.json",
+        "walk-soft-v0.400-f0.000.0.payload.pkl",
+    ]
+    old = json.loads((tmp_path / "cases" / "retried" / kept[0]).read_text())
+    assert old["status"].startswith("error: RuntimeError")
+    # the converged cases were not touched
+    for name, data in before.items():
+        if not name.startswith(("walk-rigid-v0.200", "walk-soft-v0.400")):
+            assert (tmp_path / "cases" / name).read_bytes() == data
 
 
 def test_worker_crash_is_isolated_and_recorded(tmp_path):
@@ -232,7 +253,8 @@ def test_worker_crash_is_isolated_and_recorded(tmp_path):
     assert status.pop("walk-rigid-v0.200-f0.000").startswith("error: WorkerCrash:")
     assert set(status.values()) == {"optimal"}
     records = _records(tmp_path)
-    assert records["walk-rigid-v0.300-f0.000"]["warm_start_from"] is None
+    # the case after the crashed one is warm-started from the last converged case before it
+    assert records["walk-rigid-v0.300-f0.000"]["warm_start_from"] == "walk-rigid-v0.100-f0.000"
     crashed_once = records["walk-soft-v0.300-f0.000"]  # re-solved from the default guess
     assert crashed_once["cold_retry"] is True and crashed_once["x0"] == [0.0] * DIM
     assert crashed_once["attempts"][0]["status"].startswith("error: WorkerCrash:")

@@ -14,7 +14,9 @@ fails).  Chains run in parallel on --workers local processes, or on a Dask clust
 
 Resume: every case is written to DIR/cases/<case id>.json as soon as it finishes (failed ones
 too, with their status).  Running the same command on the same DIR again skips finished cases,
-so an interrupted study (Ctrl-C, a killed job) loses nothing that had finished.  DIR keeps the
+so an interrupted study (Ctrl-C, a killed job) loses nothing that had finished.  Failed cases
+are not solved again unless --retry-failed is given (their old records then move to
+DIR/cases/retried/).  DIR keeps the
 solve settings of its first run (settings.json); resuming with other --intervals, --max-iter,
 --degree or robot options is refused.
 
@@ -71,6 +73,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_discretisation_arguments(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="solve the folder's failed cases again (old records kept in DIR/cases/retried/)",
+    )
     add_robot_arguments(parser, positional=False)
 
 
@@ -102,7 +109,7 @@ def _speed(x) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run or resume the study, then print the report path and the headline numbers."""
     from biped_opt.study.runner import StudySettings, run_study
-    from biped_opt.study.sweep import finished_cases
+    from biped_opt.study.sweep import failed_cases, finished_cases
 
     cases = _cases(args)
     settings = StudySettings(
@@ -116,9 +123,11 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
     )
     done = len(finished_cases(args.out, cases))
+    failed = failed_cases(args.out, cases) if args.retry_failed else []
+    retry = f", {len(failed)} failed ones to solve again" if failed else ""
     print(
-        f"study in {args.out}: {len(cases)} cases ({done} already finished, "
-        f"{len(cases) - done} to solve)",
+        f"study in {args.out}: {len(cases)} cases ({done} already finished{retry}, "
+        f"{len(cases) - done + len(failed)} to solve)",
         flush=True,
     )
     try:
@@ -129,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             progress=not args.no_progress,
+            retry_failed=args.retry_failed,
         )
     except KeyboardInterrupt:
         kept = len(finished_cases(args.out, cases))

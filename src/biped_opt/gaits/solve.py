@@ -243,6 +243,14 @@ ADAPTIVE_ATTEMPT_ITERATIONS = 600
 retry follows (see :func:`_solve_with_fallback`)."""
 
 
+RETRY_ALPHA_FOR_Y = "safer-min-dual-infeas"
+"""Multiplier step rule of the monotone retry.  Measured on the soft run at 0.5 m/s,
+f_h 0.01 m, warm-started from 0.45 m/s: IPOPT's default rule (the primal step size) stalls at a
+constraint violation of 1e-8 with the dual infeasibility oscillating between 1e-4 and 30
+(MAX_ITER after 1500 monotone iterations); with the step that minimises the dual infeasibility
+the retry is acceptable after 267 iterations (278 with the unsafeguarded ``min-dual-infeas``)."""
+
+
 def _solve_with_fallback(nlp, solver, x0, warm_start, stages, calls, name) -> Solution:
     """One stage: IPOPT with ``solver``; with the adaptive barrier strategy, a failed attempt
     (capped at :data:`ADAPTIVE_ATTEMPT_ITERATIONS`) is retried from the same start with the
@@ -269,7 +277,13 @@ def stage_solver_options(solver: SolverOptions) -> tuple[SolverOptions, SolverOp
     first = dataclass_replace(
         solver, max_iter=min(int(solver.max_iter), ADAPTIVE_ATTEMPT_ITERATIONS)
     )
-    return first, dataclass_replace(solver, mu_strategy="monotone")
+    return first, dataclass_replace(solver, mu_strategy="monotone", alpha_for_y=RETRY_ALPHA_FOR_Y)
+
+
+SWITCH_STEP_ITERATIONS = 400
+"""Iteration cap of one warm-started switching-time step (a failed step is discarded and the
+best solution so far kept).  In the session-3 study the converged steps took at most 150
+iterations (optimal) and 1256 (acceptable); 10 steps hit the 1500 cap, 2.5 min each."""
 
 
 def _switch_gradient(sol: Solution, d_idx) -> float:
@@ -280,7 +294,16 @@ def _switch_gradient(sol: Solution, d_idx) -> float:
 
 
 def _optimise_switch_time(nlp, solver, sol, original, d_idx, stages, calls, max_steps):
-    """Secant steps on dJ*/dt_s within the duration bounds; returns the best solution."""
+    """Secant steps on dJ*/dt_s within the duration bounds; returns the best solution.
+
+    Each step is a warm-started solve capped at :data:`SWITCH_STEP_ITERATIONS`, retried with
+    the stage retry options (:func:`stage_solver_options`) when it fails; once the retry
+    options have worked (or the stage before needed them) they are tried first.  A step that
+    fails with both ends the search."""
+    step_iterations = SWITCH_STEP_ITERATIONS
+    order = [o for o in stage_solver_options(solver) if o is not None]
+    if stages and stages[-1]["stage"].endswith("(monotone retry)"):
+        order.reverse()  # the stage before needed the retry options: start with them
     bounds = {i: (lo, hi) for i, lo, hi in original}
     T = float(sol.w[d_idx[0]] + sol.w[d_idx[1]])
     lo = max(bounds[d_idx[0]][0], T - bounds[d_idx[1]][1])
@@ -296,17 +319,31 @@ def _optimise_switch_time(nlp, solver, sol, original, d_idx, stages, calls, max_
         stationary = abs(g) * span <= 1e-4 * max(abs(best.cost), 1e-12)
         if (t >= hi - edge and g <= 0) or (t <= lo + edge and g >= 0) or stationary:
             break
+        # steps are bounded by the shorter phase: a warm start converges from a flight phase
+        # made 25 % longer, not from one doubled (soft run 0.5 m/s: a first step of 0.1 span
+        # doubled the 0.036 s flight and the warm-started solve hit its iteration cap)
+        shorter = min(t, T - t)
         if t_prev is not None and g != g_prev:
             step = -g * (t - t_prev) / (g - g_prev)
         else:
-            step = -np.sign(g) * 0.1 * span
-        t_new = float(np.clip(t + np.clip(step, -0.25 * span, 0.25 * span), lo, hi))
+            step = -np.sign(g) * min(0.1 * span, 0.25 * shorter)
+        cap = min(0.25 * span, 0.5 * shorter)
+        t_new = float(np.clip(t + np.clip(step, -cap, cap), lo, hi))
         if abs(t_new - t) <= edge:
             break
         nlp.lbx[d_idx[0]] = nlp.ubx[d_idx[0]] = t_new
         nlp.lbx[d_idx[1]] = nlp.ubx[d_idx[1]] = T - t_new
         x0 = np.clip(np.asarray(best.w, dtype=float), nlp.lbx, nlp.ubx)
-        trial = solve(nlp, solver, initial_guess=x0, warm_start=best)
+        trial = None
+        for k, opts in enumerate(order):
+            if trial is not None:
+                _record(stages, "switch time step", trial, calls, switch_time=t_new)
+            capped = dataclass_replace(opts, max_iter=min(int(opts.max_iter), step_iterations))
+            trial = solve(nlp, capped, initial_guess=x0, warm_start=best)
+            if trial.success:
+                if k > 0:  # the retry options worked: try them first from now on
+                    order = [opts] + [o for o in order if o is not opts]
+                break
         if not trial.success:
             _record(stages, "switch time step", trial, calls, switch_time=t_new)
             break

@@ -38,6 +38,21 @@ class Hessian(Enum):
     LIMITED_MEMORY = "limited-memory"
 
 
+AlphaForY = Literal[
+    "primal", "bound-mult", "min", "max", "full", "min-dual-infeas", "safer-min-dual-infeas"
+]
+ALPHA_FOR_Y = (
+    "primal",
+    "bound-mult",
+    "min",
+    "max",
+    "full",
+    "min-dual-infeas",
+    "safer-min-dual-infeas",
+)
+"""IPOPT's step sizes for the constraint multipliers (option ``alpha_for_y``)."""
+
+
 @dataclass(frozen=True)
 class SolverOptions:
     """IPOPT options (all are passed to IPOPT; ``extra`` adds raw ones, e.g.
@@ -48,7 +63,8 @@ class SolverOptions:
 
     ``constraint_scaling`` equilibrates the rows of g at the first start point of the NLP (see
     :func:`row_scaling`; the duals a Solution reports are those of the unscaled g);
-    ``objective_scaling`` is IPOPT's ``obj_scaling_factor``.
+    ``objective_scaling`` is IPOPT's ``obj_scaling_factor``; ``alpha_for_y`` is IPOPT's step
+    size rule for the constraint multipliers (one of :data:`ALPHA_FOR_Y`).
     """
 
     linear_solver: Literal["mumps", "spral"] = "mumps"
@@ -61,6 +77,7 @@ class SolverOptions:
     hessian: Hessian = Hessian.EXACT
     mu_init: float = 0.1
     mu_strategy: Literal["monotone", "adaptive"] = "monotone"
+    alpha_for_y: AlphaForY = "primal"
     warm_start_mu_init: float = 1e-6
     warm_start_bound_push: float = 1e-9
     warm_start_mult_bound_push: float = 1e-9
@@ -78,6 +95,10 @@ class SolverOptions:
         if self.mu_strategy not in ("monotone", "adaptive"):
             raise SolverError(
                 f"mu_strategy must be 'monotone' or 'adaptive', got {self.mu_strategy!r}"
+            )
+        if self.alpha_for_y not in ALPHA_FOR_Y:
+            raise SolverError(
+                f"alpha_for_y must be one of {list(ALPHA_FOR_Y)}, got {self.alpha_for_y!r}"
             )
         if not isinstance(self.hessian, Hessian):
             raise SolverError(
@@ -98,6 +119,7 @@ class SolverOptions:
             "hessian_approximation": self.hessian.value,
             "mu_init": float(self.mu_init),
             "mu_strategy": self.mu_strategy,
+            "alpha_for_y": self.alpha_for_y,
             "obj_scaling_factor": float(self.objective_scaling),
             "sb": "yes",
         }

@@ -314,6 +314,7 @@ def run_study(
     workers: int | None = None,
     scheduler: Any = None,
     progress: bool = True,
+    retry_failed: bool = False,
 ) -> dict[str, Any]:
     """Solve (or resume) a study and write its table, numbers, figures and report.
 
@@ -326,6 +327,8 @@ def run_study(
         workers: local worker processes (None: CPU count); 1 solves in this process.
         scheduler: Dask scheduler address or client (None: local processes).
         progress: show a progress bar.
+        retry_failed: solve the failed cases of the folder again (their old records are kept
+            in ``cases/retried/``).
 
     Returns:
         The content of ``study.json``: the numbers of :func:`biped_opt.study.analysis.summarize`
@@ -342,7 +345,7 @@ def run_study(
         SolverError: see :func:`~biped_opt.study.sweep.run_sweep`.
     """
     from biped_opt.study.report import make_figures, write_report
-    from biped_opt.study.sweep import finished_cases
+    from biped_opt.study.sweep import failed_cases, finished_cases
 
     t0 = time.perf_counter()
     settings = settings or StudySettings()
@@ -356,6 +359,8 @@ def run_study(
     out.mkdir(parents=True, exist_ok=True)
     _check_settings_file(out, settings)
     before = len(finished_cases(out, cases))
+    if retry_failed:
+        before -= len(failed_cases(out, cases))
     table: Table = run_sweep(
         cases,
         CaseSolver(settings),
@@ -364,6 +369,7 @@ def run_study(
         scheduler=scheduler,
         progress=progress,
         payload_io=GAIT_PAYLOAD,
+        retry_failed=retry_failed,
     )
     records = _records(out, cases)
     study = summarize(table)

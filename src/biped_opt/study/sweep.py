@@ -5,11 +5,11 @@
 
 Continuation
     Cases with the same (robot, gait, actuation, clearance) form a chain ordered by speed
-    (:func:`biped_opt.study.grid.chains`).  Each case is warm-started from its predecessor's
-    payload when the predecessor converged (status in
-    :data:`~biped_opt.study.table.CONVERGED_STATUSES`), otherwise from the default guess
-    (``warm_start=None``).  A warm-started solve that fails (exception or non-converged status)
-    is retried once from the default guess.
+    (:func:`biped_opt.study.grid.chains`).  Each case is warm-started from the payload of the
+    last converged case before it in its chain (status in
+    :data:`~biped_opt.study.table.CONVERGED_STATUSES`; failed cases in between are skipped), or
+    from the default guess (``warm_start=None``) when there is none.  A warm-started solve that
+    fails (exception or non-converged status) is retried once from the default guess.
 
 Parallelism
     Chains run in parallel, one chain per task: in local worker processes
@@ -24,7 +24,10 @@ Nothing lost
     is created only if absent (hard link of a fsynced temp file), never rewritten.  A sweep
     started again on the same folder skips finished cases (failed ones included) and warm-starts
     from the saved payload of a finished predecessor.  An exception or a failed status of one
-    case is recorded as that case's status and does not stop the others.
+    case is recorded as that case's status and does not stop the others.  ``retry_failed``
+    solves the failed cases of a folder again (after a solver improvement, say): their records
+    are first moved to ``out_dir/cases/retried/`` (kept, never deleted), which makes them
+    unfinished.
 
 Crashes
     Every local chain runs in its own single-process executor, so a worker that dies (segfault,
@@ -136,6 +139,16 @@ def payload_path(out_dir: str | os.PathLike, case: Case, payload_io: PayloadIO) 
 def finished_cases(out_dir: str | os.PathLike, cases: Iterable[Case]) -> list[Case]:
     """The cases that already have a record in ``out_dir``."""
     return [c for c in cases if case_path(out_dir, c).exists()]
+
+
+def failed_cases(out_dir: str | os.PathLike, cases: Iterable[Case]) -> list[Case]:
+    """The cases whose record in ``out_dir`` has a non-converged status."""
+    return [
+        c
+        for c in cases
+        if case_path(out_dir, c).exists()
+        and not is_converged(read_record(case_path(out_dir, c)).get("status"))
+    ]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -292,29 +305,27 @@ def run_chain(
 ) -> list[tuple[str, str]]:
     """Solve the unfinished cases of one chain in order; returns ``[(case id, status), ...]``.
 
-    Finished cases (a record exists) are skipped; the payload of a finished, converged
-    predecessor is loaded from disk as the warm start.  ``notify(case_id, status)`` is called
-    after each case is written.
+    Finished cases (a record exists) are skipped.  The warm start is the payload of the last
+    converged case before this one in the chain (loaded from disk when that case finished in
+    an earlier run): a failed case in the middle of a chain does not send the cases after it
+    back to the default guess.  ``notify(case_id, status)`` is called after each case is
+    written.
     """
     folder = Path(task.out_dir) / CASES_DIR
     folder.mkdir(parents=True, exist_ok=True)
     done: list[tuple[str, str]] = []
-    prev_case: Case | None = None
-    prev_record: dict[str, Any] | None = None
+    prev_case: Case | None = None  # the last converged case so far
     prev_payload: Any = _NOT_LOADED
     for case in task.cases:
         path = case_path(task.out_dir, case)
         if path.exists():
-            prev_case, prev_record, prev_payload = case, read_record(path), _NOT_LOADED
+            if is_converged(read_record(path).get("status")):
+                prev_case, prev_payload = case, _NOT_LOADED
             continue
         if _parent_gone(task):
             os._exit(3)
         warm, warm_from = None, None
-        if (
-            prev_case is not None
-            and prev_record is not None
-            and is_converged(prev_record.get("status"))
-        ):
+        if prev_case is not None:
             if prev_payload is _NOT_LOADED:
                 prev_payload = _load_payload(task, prev_case)
             if prev_payload is not None:
@@ -357,7 +368,8 @@ def run_chain(
                 record["payload_error"] = _error_status(exc)
         if not _write_record(path, record):  # written meanwhile by another worker: keep that one
             record = read_record(path)
-        prev_case, prev_record, prev_payload = case, record, payload
+        if is_converged(record["status"]):
+            prev_case, prev_payload = case, payload
         done.append((case.id, record["status"]))
         if notify is not None:
             notify(case.id, record["status"])
@@ -567,6 +579,7 @@ def run_sweep(
     max_crashes: int = 2,
     mp_context: str = "spawn",
     poll_interval: float = 0.2,
+    retry_failed: bool = False,
 ) -> Table:
     """Solve every case (skipping those already recorded in ``out_dir``); return the table.
 
@@ -588,6 +601,8 @@ def run_sweep(
         max_crashes: worker deaths on one case before it is recorded as failed.
         mp_context: multiprocessing start method of local workers.
         poll_interval: seconds between checks of running chains [s].
+        retry_failed: solve again the cases of ``cases`` whose record has a non-converged
+            status; their old records are moved to ``out_dir/cases/retried/``.
 
     Returns:
         The results table of ``cases`` (also written to ``out_dir/summary.csv``).
@@ -608,6 +623,8 @@ def run_sweep(
     chain_list = chains(cases)
     with _folder_lock(out):
         _remove_stale_temps(out / CASES_DIR)
+        if retry_failed:
+            retire_failed(out, cases)
         bar = _Progress(out, cases, progress)
         try:
             if scheduler is not None:
@@ -661,6 +678,36 @@ def run_sweep(
         table = Table.from_case_files(out, cases)
         table.to_csv(out / "summary.csv")
     return table
+
+
+RETRIED_DIR = "retried"
+"""Sub-folder of ``cases/`` that keeps the records of failed cases solved again."""
+
+
+def retire_failed(out_dir: str | os.PathLike, cases: Iterable[Case]) -> list[Case]:
+    """Make the failed cases of ``out_dir`` unfinished so that a sweep solves them again.
+
+    Each record with a non-converged status is moved (with its payload, if any) to
+    ``out_dir/cases/retried/<case id>.<n>.json`` (n counts earlier retries), so no record is
+    lost.  Returns the cases retired.
+    """
+    out = Path(out_dir)
+    keep = out / CASES_DIR / RETRIED_DIR
+    retired = []
+    for case in failed_cases(out, cases):
+        path = case_path(out, case)
+        keep.mkdir(parents=True, exist_ok=True)
+        n = 0
+        while (keep / f"{case.id}.{n}.json").exists():
+            n += 1
+        for old in path.parent.glob(f"{case.id}.payload*"):
+            os.replace(old, keep / f"{case.id}.{n}.{old.name[len(case.id) + 1 :]}")
+        os.replace(path, keep / f"{case.id}.{n}.json")
+        retired.append(case)
+    if retired:
+        fsync_dir(keep)
+        fsync_dir(out / CASES_DIR)
+    return retired
 
 
 def _first_unfinished(out: Path, chain: Sequence[Case]) -> int | None:
