@@ -323,3 +323,35 @@ def test_failed_adaptive_stage_is_retried_monotone(robot, rigid_walk, monkeypatc
     assert stages[1]["status"] in ("optimal", "acceptable")
     assert sol.success
     assert sol.cost == pytest.approx(rigid_walk.meta["cot"], rel=1e-3)
+
+
+def test_retry_options_are_monotone_with_the_dual_infeasibility_step():
+    import biped_opt.gaits.solve as gsolve
+
+    first, retry = gsolve.stage_solver_options(gsolve.DEFAULT_SOLVER)
+    assert first.mu_strategy == "adaptive"
+    assert first.max_iter == gsolve.ADAPTIVE_ATTEMPT_ITERATIONS
+    assert retry.mu_strategy == "monotone" and retry.alpha_for_y == "safer-min-dual-infeas"
+    assert retry.max_iter == gsolve.DEFAULT_SOLVER.max_iter
+    assert retry.ipopt(False)["alpha_for_y"] == "safer-min-dual-infeas"
+    # a monotone solver has no retry
+    assert gsolve.stage_solver_options(retry) == (retry, None)
+
+
+def test_failed_switch_step_is_retried_then_ends_the_search(robot, monkeypatch):
+    """A switching-time step that fails with the first options is retried with the retry
+    options; when both fail (here: capped at 2 iterations) the search stops and the best
+    solution so far (the fixed-duration stage's) is returned."""
+    import biped_opt.gaits.solve as gsolve
+
+    monkeypatch.setattr(gsolve, "SWITCH_STEP_ITERATIONS", 2)
+    gp = build_gait(robot, "walk", "rigid", 0.4, 0.01, SMALL)
+    stages: list[dict] = []
+    sol = gsolve.staged_solve(gp, gsolve.DEFAULT_SOLVER, stages=stages)
+    steps = [st for st in stages if st["stage"] == "switch time step"]
+    assert [(st["status"], st["iterations"]) for st in steps] == [("max_iter", 2)] * 2
+    assert steps[0]["switch_time"] == steps[1]["switch_time"]
+    assert sol.success and sol.cost == pytest.approx(stages[0]["cost"], rel=1e-12)
+    assert stages[-1]["switch_time"] == pytest.approx(
+        float(sol.w[gp.nlp.phase_layout(gp.phases[0]).duration.indices[0]])
+    )

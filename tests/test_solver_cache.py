@@ -83,6 +83,18 @@ def test_objective_scale_must_be_positive() -> None:
         _rest_to_rest(1.0, 1.0, 0.0, guess=1.0)
     with pytest.raises(SolverError, match="mu_strategy"):
         SolverOptions(mu_strategy="fast")
+    with pytest.raises(SolverError, match="alpha_for_y must be one of .*safer-min-dual-infeas"):
+        SolverOptions(alpha_for_y="fastest")
+
+
+@pytest.mark.parametrize("rule", ["primal", "safer-min-dual-infeas", "min-dual-infeas"])
+def test_multiplier_step_rules_reach_the_exact_optimum(rule) -> None:
+    nlp = _rest_to_rest(1.0, 1.2, 2.0, guess=1.0)
+    opts = dataclasses.replace(OPTS, alpha_for_y=rule, mu_strategy="monotone")
+    assert opts.ipopt(False)["alpha_for_y"] == rule
+    sol = solve(nlp, opts)
+    assert sol.success
+    assert sol.cost == pytest.approx(optimum(1.0, 1.2, 2.0), rel=1e-8)
 
 
 def test_derivative_cache_on_disk(tmp_path, monkeypatch) -> None:
