@@ -417,9 +417,9 @@ crossing speeds:
   our model (0.34 m).  The clearance f_h holds over the middle of the swing (normalised time
   0.25-0.75), or from 0.25 to touchdown in running.
 - **Local optima and continuation.**  IPOPT finds local optima.  Each case is warm-started from
-  the last converged slower case of its chain, and from the default guess when that fails.  A failed case may be
-  solvable from another seed, and a converged case may lie on another branch than the
-  paper's.  So "does not converge" (for example rigid running) is evidence that a gait is hard
+  the last converged slower case of its chain, and from the default guess when that fails.
+  A failed case may be solvable from another seed, and a converged case may lie on another
+  branch than the paper's.  So "does not converge" (for example rigid running) is evidence that a gait is hard
   to reach, not a proof that it is infeasible.
 """
 
