@@ -419,8 +419,8 @@ crossing speeds:
 - **Local optima and continuation.**  IPOPT finds local optima.  Each case is warm-started from
   the last converged slower case of its chain, and from the default guess when that fails.
   A failed case may be solvable from another seed, and a converged case may lie on another
-  branch than the paper's.  So "does not converge" (for example rigid running) is evidence that a gait is hard
-  to reach, not a proof that it is infeasible.
+  branch than the paper's.  So "does not converge" is evidence that a gait is hard to reach,
+  not a proof that it is infeasible.
 """
 
 
