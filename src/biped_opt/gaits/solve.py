@@ -300,7 +300,6 @@ def _optimise_switch_time(nlp, solver, sol, original, d_idx, stages, calls, max_
     the stage retry options (:func:`stage_solver_options`) when it fails; once the retry
     options have worked (or the stage before needed them) they are tried first.  A step that
     fails with both ends the search."""
-    step_iterations = SWITCH_STEP_ITERATIONS
     order = [o for o in stage_solver_options(solver) if o is not None]
     if stages and stages[-1]["stage"].endswith("(monotone retry)"):
         order.reverse()  # the stage before needed the retry options: start with them
@@ -338,7 +337,9 @@ def _optimise_switch_time(nlp, solver, sol, original, d_idx, stages, calls, max_
         for k, opts in enumerate(order):
             if trial is not None:
                 _record(stages, "switch time step", trial, calls, switch_time=t_new)
-            capped = dataclass_replace(opts, max_iter=min(int(opts.max_iter), step_iterations))
+            capped = dataclass_replace(
+                opts, max_iter=min(int(opts.max_iter), SWITCH_STEP_ITERATIONS)
+            )
             trial = solve(nlp, capped, initial_guess=x0, warm_start=best)
             if trial.success:
                 if k > 0:  # the retry options worked: try them first from now on

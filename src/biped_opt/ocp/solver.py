@@ -9,7 +9,7 @@ import warnings
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import casadi as ca
 import numpy as np
@@ -41,15 +41,7 @@ class Hessian(Enum):
 AlphaForY = Literal[
     "primal", "bound-mult", "min", "max", "full", "min-dual-infeas", "safer-min-dual-infeas"
 ]
-ALPHA_FOR_Y = (
-    "primal",
-    "bound-mult",
-    "min",
-    "max",
-    "full",
-    "min-dual-infeas",
-    "safer-min-dual-infeas",
-)
+ALPHA_FOR_Y: tuple[str, ...] = get_args(AlphaForY)
 """IPOPT's step sizes for the constraint multipliers (option ``alpha_for_y``)."""
 
 
