@@ -304,6 +304,7 @@ def test_analysis_of_a_synthetic_study():
     assert converged_speeds(table, "run", "soft") == speed_range(0.1, 1.0, 0.05)
     summary = summarize(table)
     assert summary["v_rs"] == rigid_to_soft_speed(table)
+    assert summary["v_rs_last"] == rigid_to_soft_speed(table, rule="last")
     assert summary["max_walk_saving_speed"] == 0.55
     assert summary["cases"] == len(table)
     assert summary["converged"] == len(table.converged())
@@ -321,3 +322,26 @@ def test_analysis_without_crossing_and_with_several_robots():
     with pytest.raises(ProblemDefinitionError, match="several robots"):
         best_cot([*rows, other])
     assert list(best_cot([*rows, other], robot="talos")) == [("walk", "rigid")]
+
+
+def test_first_and_last_crossing_rules():
+    """Soft (b) is dearer at 0.1, cheaper from 0.15 to 0.3, dearer at 0.4, cheaper from 0.5."""
+    from biped_opt.study.analysis import first_crossing_speed
+
+    speeds = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    rigid = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    soft = [1.1, 0.9, 0.9, 1.1, 0.9, 0.9]
+    assert first_crossing_speed(speeds, rigid, speeds, soft) == pytest.approx(0.15, abs=1e-12)
+    assert transition_speed(speeds, rigid, speeds, soft) == pytest.approx(0.45, abs=1e-12)
+    # already cheaper at the low end: no crossing in range
+    assert first_crossing_speed(speeds, rigid, speeds, [0.9] * 6) is None
+    assert first_crossing_speed(speeds, rigid, speeds, [1.2] * 6) is None
+    rows = []
+    for case in build_grid(["walk"], ["rigid", "soft"], speeds, [0.0]):
+        i = speeds.index(case.speed)
+        rows.append(_record(case, cot=(soft if case.actuation == "soft" else rigid)[i]))
+    assert rigid_to_soft_speed(rows) == pytest.approx(0.15, abs=1e-12)
+    assert rigid_to_soft_speed(rows, rule="last") == pytest.approx(0.45, abs=1e-12)
+    assert summarize(rows)["soft_cheaper_at_lowest_speed"] is False
+    with pytest.raises(ProblemDefinitionError, match="first"):
+        rigid_to_soft_speed(rows, rule="middle")

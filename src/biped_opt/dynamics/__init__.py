@@ -3,7 +3,12 @@
 See docs/design.md, section dynamics, for the contract.
 """
 
-from biped_opt.dynamics.actuation import Actuation, RigidActuation, SeriesElasticActuation
+from biped_opt.dynamics.actuation import (
+    Actuation,
+    RigidActuation,
+    RotorInertia,
+    SeriesElasticActuation,
+)
 from biped_opt.dynamics.constrained import ConstrainedDynamics, ImpactMap
 from biped_opt.dynamics.contacts import ContactSet
 from biped_opt.dynamics.multibody import (
@@ -27,6 +32,7 @@ __all__ = [
     "ImpactMap",
     "Multibody",
     "RigidActuation",
+    "RotorInertia",
     "SeriesElasticActuation",
     "cartesian_stiffness",
     "leg_actuated_joints",

@@ -16,13 +16,35 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from enum import Enum
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from biped_opt.errors import BackendError, SymmetryError, UnknownNameError
 
 SX = ca.SX
+
+
+class RotorInertia(str, Enum):
+    """Where a rigid actuator's motor inertia ``I_m`` enters the link dynamics (eq. (1)).
+
+    * ``LINK`` (the paper's model, section 2.1): "since in this case the motor output shaft
+      rotates rigidly with the link of the robot to which it is connected, its rotational
+      inertia is added to that of the link".  ``I_m`` is added to the rotational inertia of the
+      body the actuated joint drives, about the joint axis, so it responds to that body's
+      absolute angular acceleration.  Right for a direct drive (or an output-side inertia) whose
+      rotor turns with the driven link.
+    * ``ARMATURE``: ``I_m`` is added to the diagonal of M on the actuated dof
+      (``M_jj += I_m``), so it responds to the joint's relative acceleration only.  Right for a
+      high-ratio gearbox, where the reflected rotor inertia ``I_rotor N^2`` dominates and the
+      rotor spins at N times the joint rate.
+    """
+
+    LINK = "link"
+    ARMATURE = "armature"
 
 
 @dataclass(frozen=True)
@@ -122,6 +144,11 @@ class Actuation(ABC):
         """Inertia added to the diagonal of M on each dof (nv,) [kg m^2]."""
         return np.zeros(self.nv)
 
+    @property
+    def link_model(self) -> pin.Model:
+        """The ``pinocchio.Model`` whose inertias the link dynamics use (``robot.model``)."""
+        return self.robot.model
+
     @abstractmethod
     def state_names(self) -> list[str]:
         """Names of the state entries."""
@@ -131,12 +158,36 @@ class RigidActuation(Actuation):
     """Rigid actuators, eqs. (1)-(2): the motor rotates with its link.
 
     Link equation (nv rows):
-    ``M(q) a + C(q, v) v + g(q) + I_m a_act + B v_act = S^T u + J^T w``; the motor inertia
-    ``I_m`` is an armature on the actuated dofs, ``B = diag(motor damping)``.  ``x = [q, v]``,
-    ``u`` = motor torques [N m], no parameters (``np = 0``).
+    ``M_R(q) a + C_R(q, v) v + g(q) + B_R v = S^T u + J^T w``, ``B = diag(motor damping)`` on
+    the actuated dofs.  ``M_R`` and ``C_R`` hold the motor inertia ``I_m`` as ``rotor_inertia``
+    says (:class:`RotorInertia`; default the paper's ``LINK`` model).  ``x = [q, v]``, ``u`` =
+    motor torques [N m], no parameters (``np = 0``).
+
+    Args:
+        robot: the Robot (design.md).
+        rotor_inertia: where ``I_m`` enters (:class:`RotorInertia` or its value).
     """
 
     kind = "rigid"
+
+    def __init__(self, robot, rotor_inertia: RotorInertia | str = RotorInertia.LINK) -> None:
+        super().__init__(robot)
+        try:
+            self.rotor_inertia = RotorInertia(rotor_inertia)
+        except ValueError:
+            raise BackendError(
+                f"unknown rotor inertia model {rotor_inertia!r}; valid: "
+                f"{[r.value for r in RotorInertia]}"
+            ) from None
+        model = robot.model
+        self._on_link = np.array(
+            [
+                self.rotor_inertia is RotorInertia.LINK
+                and model.joints[model.getJointId(j)].shortname().startswith("JointModelR")
+                for j in self.actuated_joints
+            ],
+            dtype=bool,
+        )
 
     @property
     def nx(self) -> int:
@@ -149,9 +200,50 @@ class RigidActuation(Actuation):
         return ca.vertcat(q, v)
 
     def link_armature(self) -> np.ndarray:
+        """``I_m`` on the actuated dofs whose rotor is not on the link (nv,) [kg m^2]
+        (``ARMATURE``, and prismatic joints under ``LINK``)."""
         arm = np.zeros(self.nv)
-        arm[self.actuated_v_indices] = self.motor_inertia
+        arm[self.actuated_v_indices] = np.where(self._on_link, 0.0, self.motor_inertia)
         return arm
+
+    @cached_property
+    def link_model(self) -> pin.Model:
+        """``robot.model`` with each revolute rotor's inertia on its driven body (``LINK``).
+
+        The rotor is a massless thin disc about the joint axis ``a`` (joint frame):
+        ``I_m (a a^T + (E - a a^T) / 2)`` is added to the body's rotational inertia.  Massless,
+        it adds the same tensor about every point, and only ``a^T I a = I_m`` acts in the plane.
+        """
+        if not np.any(self._on_link):
+            return self.robot.model
+        model = self.robot.model.copy()
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        for name, inertia, on_link in zip(
+            self.actuated_joints, self.motor_inertia, self._on_link, strict=True
+        ):
+            if not on_link or inertia == 0.0:
+                continue
+            jid = model.getJointId(name)
+            axis = np.asarray(data.joints[jid].S, dtype=float).reshape(6, -1)[3:6, 0]
+            axis = axis / np.linalg.norm(axis)
+            aa = np.outer(axis, axis)
+            rotor = inertia * (aa + 0.5 * (np.eye(3) - aa))
+            body = model.inertias[jid]
+            model.inertias[jid] = pin.Inertia(
+                body.mass, body.lever.copy(), body.inertia.copy() + rotor
+            )
+        return model
+
+    def rotor_force(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Generalised force of the motor inertia at a numeric state (nv,) [N m, N]: eq. (1)'s
+        link-side inertial terms minus those of the bare links, ``rnea`` of
+        :attr:`link_model` (+ armature) minus ``rnea`` of ``robot.model``."""
+        bare = self.robot.model
+        with_rotor = self.link_model
+        tau = pin.rnea(with_rotor, with_rotor.createData(), q, v, a)
+        tau = tau - pin.rnea(bare, bare.createData(), q, v, a)
+        return np.asarray(tau, dtype=float) + self.link_armature() * np.asarray(a, dtype=float)
 
     def link_force(self, x: SX, u: SX, p: SX) -> SX:
         """Generalised actuation force on the links, S^T (u - B v_act) [N m]."""

@@ -28,6 +28,7 @@ from biped_opt.dynamics import (
     ImpactMap,
     Multibody,
     RigidActuation,
+    RotorInertia,
     SeriesElasticActuation,
 )
 from biped_opt.errors import ProblemDefinitionError
@@ -76,9 +77,16 @@ class GaitOptions:
             collocation equations but not the dynamics between the points.
         clearance_window: normalised time window of the swing phase in which the swing foot must
             stay at least f_h above the ground (eq. (11) vi) [-].
-        min_phase_fraction: smallest fraction of T_h a phase may last [-].
+        min_phase_fraction: smallest fraction of T_h a phase may last [-], in (0, 0.5).  The
+            paper gives none; 0.08 is ours (``--min-phase-fraction``).
         first_phase_fraction: initial guess of t_s / T_h [-] (walk, run).
         backend: symbolic multibody backend ("auto", "pinocchio", "builtin").
+        rotor_inertia: where a rigid actuator's motor inertia enters (:class:`RotorInertia`;
+            default the paper's ``LINK`` model, sec. 2.1).
+        velocity_limit: bound on the speed of every joint and motor [rad/s] (m/s for prismatic
+            joints), replacing the URDF's ``<limit velocity>``; ``math.inf`` removes it, None
+            keeps the URDF's (SoftLegs: 10 rad/s).  The paper bounds joint and motor speeds but
+            gives no value (eq. (11) iv-v).
     """
 
     intervals: tuple[int, int] | None = None
@@ -92,6 +100,27 @@ class GaitOptions:
     min_phase_fraction: float = 0.08
     first_phase_fraction: dict = field(default_factory=lambda: {Gait.WALK: 0.8, Gait.RUN: 0.15})
     backend: str = "auto"
+    rotor_inertia: RotorInertia = RotorInertia.LINK
+    velocity_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "rotor_inertia", RotorInertia(self.rotor_inertia))
+        except ValueError:
+            raise ProblemDefinitionError(
+                f"unknown rotor_inertia {self.rotor_inertia!r}; valid: "
+                f"{[r.value for r in RotorInertia]}"
+            ) from None
+        vl = self.velocity_limit
+        if vl is not None and not (float(vl) > 0):
+            raise ProblemDefinitionError(
+                f"velocity_limit must be > 0 [rad/s] (inf: no limit, None: the URDF's); got {vl}"
+            )
+        f = float(self.min_phase_fraction)
+        if not (0.0 < f < 0.5):
+            raise ProblemDefinitionError(
+                f"min_phase_fraction must lie in (0, 0.5) (a fraction of T_h); got {f}"
+            )
 
     def phase_intervals(self, gait: Gait) -> tuple[int, int]:
         """Intervals of the two phases (defaults: walk (24, 8), run (6, 30)).
@@ -182,11 +211,11 @@ class _Builder:
     def __init__(self, robot, actuation: ActuationKind, options: GaitOptions) -> None:
         self.robot = robot
         self.options = options
-        self.mb = Multibody(robot.model, backend=options.backend)
         if actuation is ActuationKind.SOFT:
             self.act = SeriesElasticActuation(robot, tie_symmetric=True)
         else:
-            self.act = RigidActuation(robot)
+            self.act = RigidActuation(robot, rotor_inertia=options.rotor_inertia)
+        self.mb = Multibody(self.act.link_model, backend=options.backend)
         self.nx, self.nu, self.np = self.act.nx, self.act.nu, self.act.np
         self.x = SX.sym("x", self.nx)
         self.u = SX.sym("u", self.nu)
@@ -267,6 +296,8 @@ class _Builder:
         qlo[~np.isfinite(qlo) | (qlo < -1e10)] = -np.inf
         qhi[~np.isfinite(qhi) | (qhi > 1e10)] = np.inf
         vlim = np.array(model.velocityLimit, dtype=float)
+        if self.options.velocity_limit is not None:
+            vlim[:] = float(self.options.velocity_limit)
         vlim[:3] = np.inf
         vlim[~np.isfinite(vlim) | (vlim <= 0) | (vlim > 1e10)] = np.inf
         parts_lo, parts_hi = [qlo], [qhi]
@@ -388,8 +419,13 @@ def build_gait(
         preserved = start_cs
         preserved_skip = (0,)  # the stance foot's forward position involves the excluded x
     else:
-        n_left = 1
+        # The flight starts with the loop closures holding at position and velocity level
+        # (eq. (4b) of the loops): the dynamics impose them at the acceleration level only.
+        loops = b.contact_set(())
         start = [b.boundary("liftoff_position", b.foot_pose(left)[0], [0.0])]
+        if loops.m:
+            inv = b.invariants(loops)
+            start.append(b.boundary("loop_invariants", inv, np.zeros(inv.shape[0])))
         airborne = (
             lambda nz: b.ground_constraint((left, right), nz, 0.0, None, "feet_above_ground"),
         )
@@ -404,7 +440,7 @@ def build_gait(
         ph2, cs2, dyn2 = make_phase("single_support", (right,), n2, durations[1], swing)
         contacts = {ph1.name: (), ph2.name: (right,)}
         stance = {ph1.name: None, ph2.name: right}
-        preserved = b.contact_set(())
+        preserved = loops  # imposed at the start, kept by the dynamics to the end
         preserved_skip = ()
 
     impact_cs = cs2

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from biped_opt.dynamics import RigidActuation
 from biped_opt.gaits.postures import FootTarget, interpolate_postures, solve_posture
 from biped_opt.gaits.stride import GRAVITY, Gait
 
@@ -126,9 +127,11 @@ def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = Non
     """Seed a series-elastic gait problem with a solved rigid gait of the same stride and mesh.
 
     The link trajectories, wrenches, impulses and phase durations are copied.  The springs take
-    over the link-side part of the rigid torque, ``tau = u - B v - I_m a`` (eq. (1)-(2) with the
-    motor's inertia and damping moved to the motor side), so that the link dynamics of eq. (3)
-    hold at the collocation points: ``theta = chi + tau / k``.  ``tau`` jumps where the rigid
+    over the link-side part of the rigid torque, ``tau = u - B v - S tau_rotor`` (eq. (1)-(2)
+    with the motor's inertia and damping moved to the motor side; ``tau_rotor`` the generalised
+    force of the rigid model's motor inertia, :meth:`RigidActuation.rotor_force`), so that the
+    actuated rows of the link dynamics of eq. (3) hold at the collocation points:
+    ``theta = chi + tau / k``.  ``tau`` jumps where the rigid
     control does, so at the interval boundaries the two one-sided values are averaged (theta is a
     continuous state).  ``dtheta`` is the derivative of the interval polynomial of theta and the
     motor torque of each interval is the least-squares fit of ``I theta_ddot + B dtheta + K delta``
@@ -150,6 +153,7 @@ def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = Non
     I_m = np.asarray(act.motor_inertia, dtype=float)
     B_m = np.asarray(act.motor_damping, dtype=float)
     robot = gp_soft.robot
+    rigid_act = RigidActuation(robot, rotor_inertia=gp_soft.options.rotor_inertia)
     nq, nv = robot.model.nq, robot.model.nv
     idx = np.asarray(robot.actuated_v_indices)
     idx_q = np.asarray(act.actuated_q_indices)
@@ -163,7 +167,13 @@ def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = Non
         X = np.concatenate([traj.x[:-1, None, :], traj.xc], axis=1)  # (N, c+1, nx) node states
         q, v = X[..., :nq], X[..., nq : nq + nv]
         a = np.einsum("ij,kjn->kin", Dn, v)  # link accelerations at the nodes
-        tau = traj.u[:, None, :] - B_m * v[..., idx] - I_m * a[..., idx]  # (N, c+1, na)
+        rotor = np.array(
+            [
+                [rigid_act.rotor_force(qq, vv, aa)[idx] for qq, vv, aa in zip(*node, strict=True)]
+                for node in zip(q, v, a, strict=True)
+            ]
+        )
+        tau = traj.u[:, None, :] - B_m * v[..., idx] - rotor  # (N, c+1, na)
         # one value per boundary node: average of the two sides where the control jumps
         tau_b = np.empty((n_int + 1, idx.size))
         tau_b[0] = tau[0, 0]

@@ -14,6 +14,7 @@ from dataclasses import replace as dataclass_replace
 import numpy as np
 
 from biped_opt.dynamics import leg_jacobian, vertical_stiffness
+from biped_opt.gaits.bounds import active_bounds
 from biped_opt.gaits.builder import ActuationKind, GaitOptions, GaitProblem, build_gait
 from biped_opt.gaits.guess import soft_guess_from_rigid
 from biped_opt.ocp import Solution, SolverOptions, solve
@@ -410,6 +411,12 @@ def describe_solution(gp: GaitProblem, solution: Solution) -> dict:
             {"name": ph2.name, "start": t_s, "end": T, "contacts": list(gp.contacts[ph2.name])},
         ],
         "nlp": {"variables": int(gp.nlp.n_w), "constraints": int(gp.nlp.n_g)},
+        "model": {
+            "rotor_inertia": gp.options.rotor_inertia.value,
+            "velocity_limit": gp.options.velocity_limit,
+            "min_phase_fraction": float(gp.options.min_phase_fraction),
+        },
+        "active_bounds": active_bounds(gp, solution),
     }
 
 

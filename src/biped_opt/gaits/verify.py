@@ -1,4 +1,4 @@
-"""Independent verification of a solved gait (issue 5, part 6).
+"""Independent verification of a solved gait.
 
 Two checks, both numeric and both independent of the NLP's own constraint evaluation:
 
@@ -8,7 +8,8 @@ Two checks, both numeric and both independent of the NLP's own constraint evalua
    ``frame_b`` minus ``frame_a`` of each loop) and the frame classical accelerations at zero joint
    acceleration (the drift ``Jdot v``) -- not from the CasADi functions the NLP used.  The KKT
    system ``[M -J^T; J 0] [a; w] = [tau - h; -Jdot v]`` is solved with numpy, the actuation is rigid
-   (eqs. (1)-(2): ``M + diag(I_m)`` on the actuated dofs, ``S^T (u - B v_act)``) or series elastic
+   (eqs. (1)-(2): the motor inertia on the driven links or as armature, as the actuation model
+   places it, and ``S^T (u - B v_act)``) or series elastic
    (eq. (3): links driven by ``S^T K (theta - chi)``, motors
    ``I theta_ddot + B theta_dot + K (theta - chi) = u``), the controls are the solved piecewise
    constant ones and the integrator is classical RK4 with ``substeps`` steps per collocation
@@ -43,6 +44,11 @@ Two checks, both numeric and both independent of the NLP's own constraint evalua
    between them it measures how well the polynomial solves the DAE.  The residual rows carry the
    units of their equations ([rad/s] or [m/s] kinematic rows, [N m] or [N] force rows, [m/s^2]
    or [rad/s^2] constraint rows); per-block maxima are given per phase.
+
+3. **Loop closures.**  The position gap and gap rate of every loop closure (eq. (4b) of the
+   loops) at every interval-boundary and collocation state of the solution
+   (:func:`loop_closure_residual`); a linkage counts as closed when the gap stays within
+   :data:`LOOP_GAP_LIMIT`.
 """
 
 from __future__ import annotations
@@ -55,7 +61,14 @@ import pinocchio as pin
 
 from biped_opt.errors import ProblemDefinitionError
 
-__all__ = ["NumericPhaseDynamics", "perturbed_controls", "state_labels", "verify_gait"]
+__all__ = [
+    "LOOP_GAP_LIMIT",
+    "NumericPhaseDynamics",
+    "loop_closure_residual",
+    "perturbed_controls",
+    "state_labels",
+    "verify_gait",
+]
 
 _PLANAR_ROWS = {"flat": (0, 2, 4), "point": (0, 2)}
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -65,6 +78,11 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CONSISTENT_DRIFT = 1e-2
 """Largest local re-simulation drift (max state error within one interval, in the state's own
 units) of a gait that is treated as dynamically consistent."""
+
+LOOP_GAP_LIMIT = 1e-8
+"""Largest loop-closure gap [m] (planar distance between the two frames of a loop closure, over
+every interval-boundary and collocation state of every phase) of a gait whose linkages are
+treated as closed."""
 
 
 @dataclass(frozen=True)
@@ -91,7 +109,7 @@ class NumericPhaseDynamics:
     def __init__(self, gp, feet: tuple[str, ...], parameters: np.ndarray | None = None) -> None:
         robot = gp.robot
         self.act = gp.actuation_model
-        self.model = robot.model
+        self.model = self.act.link_model  # robot.model, with rigid rotors on their links
         self.data = self.model.createData()
         self.nq, self.nv = int(self.model.nq), int(self.model.nv)
         if self.nq != self.nv:
@@ -133,9 +151,7 @@ class NumericPhaseDynamics:
                 )
         else:
             self.k = None
-        self.armature = np.zeros(self.nv)
-        if not self.elastic:
-            self.armature[self.idx_v] = self.inertia
+        self.armature = np.asarray(self.act.link_armature(), dtype=float)
 
     def _fid(self, name: str) -> int:
         if not self.model.existFrame(name):
@@ -202,7 +218,7 @@ class NumericPhaseDynamics:
         return out
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """Link mass matrix (+ motor inertia on the actuated dofs for rigid actuation) [kg m^2]."""
+        """Link mass matrix (+ the rigid motor inertia, on the links or as armature) [kg m^2]."""
         M = np.array(pin.crba(self.model, self.data, q))
         M = np.triu(M) + np.triu(M, 1).T  # crba may fill the upper triangle only
         return M + np.diag(self.armature)
@@ -476,6 +492,40 @@ def _resimulate(gp, solution, substeps: int) -> dict:
     return result
 
 
+def loop_closure_residual(gp, solution) -> dict:
+    """Largest loop-closure residuals of a solution over all its states.
+
+    Every interval-boundary state ``x_k`` and every collocation state of every phase is checked
+    with numeric Pinocchio: the position gap ``|(x_b - x_a, z_b - z_a)|_inf`` [m] and the gap
+    rate ``|(J_b - J_a) v|_inf`` [m/s] of each loop of ``robot.loops`` (eq. (4b) of the loops).
+
+    Returns:
+        ``loop_gap`` [m], ``loop_gap_rate`` [m/s] (both 0 for a robot without loops),
+        ``loops_closed`` (``loop_gap <= LOOP_GAP_LIMIT``) and per phase ``{"loop_gap",
+        "loop_gap_rate"}`` under ``phases``.
+    """
+    loops_only = NumericPhaseDynamics(gp, (), _stiffness_parameters(gp, solution))
+    out: dict = {"phases": {}}
+    gap = rate = 0.0
+    for ph in gp.phases:
+        tr = solution.phase(ph.name)
+        states = np.vstack(
+            [np.asarray(tr.x, float), np.asarray(tr.xc, float).reshape(-1, tr.x.shape[1])]
+        )
+        g = r = 0.0
+        if loops_only.m:
+            for x in states:
+                q, v, _, _ = loops_only.split(x)
+                g = max(g, float(np.max(np.abs(loops_only.constraint_position(q)))))
+                r = max(r, float(np.max(np.abs(loops_only.constraint_jacobian(q) @ v))))
+        out["phases"][ph.name] = {"loop_gap": g, "loop_gap_rate": r}
+        gap, rate = max(gap, g), max(rate, r)
+    out["loop_gap"] = gap
+    out["loop_gap_rate"] = rate
+    out["loops_closed"] = bool(gap <= LOOP_GAP_LIMIT)
+    return out
+
+
 def verify_gait(gp, solution, substeps: int = 20, fine_factor: int = 8) -> dict:
     """Re-simulate a solved gait with numeric Pinocchio and check its collocation defect.
 
@@ -494,6 +544,7 @@ def verify_gait(gp, solution, substeps: int = 20, fine_factor: int = 8) -> dict:
         ``impact_state_error`` / ``impact_impulse_error`` (numeric impact map of the collocated
         pre-impact state vs the solved post-impact state and impulse), ``fine_defect_max`` /
         ``fine_defect_rms`` (implicit DAE residual between the collocation points, mixed units),
+        ``loop_gap`` / ``loop_gap_rate`` / ``loops_closed`` (:func:`loop_closure_residual`),
         and ``phases``: the same per phase.  See the module docstring.
     """
     if int(substeps) < 1 or int(fine_factor) < 1:
@@ -507,9 +558,11 @@ def verify_gait(gp, solution, substeps: int = 20, fine_factor: int = 8) -> dict:
         )
     sim = _resimulate(gp, solution, int(substeps))
     fine = _fine_defect(gp, solution, int(fine_factor))
+    loops = loop_closure_residual(gp, solution)
     phases = sim.pop("phases")
     for name, vals in fine.items():
         phases[name].update(vals)
+        phases[name].update(loops["phases"][name])
     n_total = sum(v["fine_points"] for v in fine.values())
     rms = np.sqrt(
         sum(v["fine_defect_rms"] ** 2 * v["fine_points"] for v in fine.values()) / n_total
@@ -518,6 +571,9 @@ def verify_gait(gp, solution, substeps: int = 20, fine_factor: int = 8) -> dict:
     out["fine_defect_max"] = float(max(v["fine_defect_max"] for v in fine.values()))
     out["fine_defect_rms"] = float(rms)
     out["collocation_defect_max"] = float(max(v["collocation_defect_max"] for v in fine.values()))
+    out["loop_gap"] = loops["loop_gap"]
+    out["loop_gap_rate"] = loops["loop_gap_rate"]
+    out["loops_closed"] = loops["loops_closed"]
     out["substeps"] = int(substeps)
     out["fine_factor"] = int(fine_factor)
     out["phases"] = phases

@@ -7,7 +7,8 @@ whose CoT is finite count.  Curves are piecewise linear in the speed between the
   (Fig. 6 of the paper).
 - :func:`transition_speed`: the speed from which one curve stays below another (linear
   interpolation of the crossing of their difference); used for
-- :func:`walk_to_run_speed` (v_wr, rigid and soft) and :func:`rigid_to_soft_speed` (v_RS).
+- :func:`walk_to_run_speed` (v_wr, rigid and soft) and :func:`rigid_to_soft_speed` (v_RS, the
+  first speed at which soft becomes cheaper; the last crossing as a second rule).
 - :func:`walk_saving`, :func:`max_walk_saving`: saving of soft over rigid walking,
   1 - CoT_soft / CoT_rigid.
 - :func:`converged_speeds`: the speeds at which a (gait, actuation) has a converged case.
@@ -179,6 +180,38 @@ def transition_speed(
     return float(v[i] + d[i] / (d[i] - d[i + 1]) * (v[i + 1] - v[i]))
 
 
+def first_crossing_speed(
+    speeds_a: Sequence[float],
+    values_a: Sequence[float],
+    speeds_b: Sequence[float],
+    values_b: Sequence[float],
+) -> float | None:
+    """The lowest speed at which curve b drops below curve a [m/s], or None.
+
+    Same curves and common range as :func:`transition_speed`; d(v) = b(v) - a(v) piecewise
+    linear.  The result is the zero of the linear interpolation at the first sign change of d
+    from >= 0 to < 0, scanning up in speed.  None when b is below a already at the low end of
+    the common range (no crossing: b is cheaper throughout, or from below the range), when d
+    never becomes negative, or when the ranges do not overlap in more than one point.
+    """
+    sa, ya = _clean_curve(speeds_a, values_a, "a")
+    sb, yb = _clean_curve(speeds_b, values_b, "b")
+    if sa.size == 0 or sb.size == 0:
+        return None
+    lo, hi = max(sa[0], sb[0]), min(sa[-1], sb[-1])
+    if not lo < hi:
+        return None
+    v = np.union1d(sa, sb)
+    v = np.union1d(v[(v >= lo) & (v <= hi)], [lo, hi])
+    d = np.interp(v, sb, yb) - np.interp(v, sa, ya)
+    if d[0] < 0.0:
+        return None
+    for i in range(v.size - 1):
+        if d[i] >= 0.0 > d[i + 1]:
+            return float(v[i] + d[i] / (d[i] - d[i + 1]) * (v[i + 1] - v[i]))
+    return None
+
+
 def walk_to_run_speed(table: TableLike, actuation: str, robot: str | None = None) -> float | None:
     """Walk-to-run transition speed v_wr [m/s] for one actuation (section 3.2.1).
 
@@ -191,19 +224,45 @@ def walk_to_run_speed(table: TableLike, actuation: str, robot: str | None = None
     return transition_speed(walk.speeds, walk.cot, run.speeds, run.cot)
 
 
-def rigid_to_soft_speed(table: TableLike, robot: str | None = None) -> float | None:
+def rigid_to_soft_speed(
+    table: TableLike, robot: str | None = None, rule: str = "first"
+) -> float | None:
     """Rigid-to-soft transition speed v_RS [m/s] (section 3.2.1).
 
-    Definition: let S(v) and R(v) be the best CoT over gaits and clearances at speed v of the
-    soft and of the rigid model (converged cases only), piecewise linear between the speeds where
-    they exist.  v_RS is the lowest speed of the common speed range from which S stays below R up
-    to the top of that range, the zero of the linear interpolation of S - R
-    (:func:`transition_speed` with a = R, b = S).  None when soft is below rigid throughout the
-    common range, or not below at its top, or when the ranges do not overlap.
+    The paper: "a rigid-to-soft speed transition v_RS, i.e. a speed at which soft actuation
+    becomes more efficient than rigid actuation, can also be identified: namely,
+    v_RS = 0.15 m/s", read with its walking curves, where "the rigid model and the soft one
+    present comparable CoTs at low speed, whereas the energy saving becomes more evident as v_w
+    increases".  Let S(v) and R(v) be the best CoT over gaits and clearances at speed v of the
+    soft and of the rigid model (converged cases only), piecewise linear between the speeds
+    where they exist.
+
+    * ``rule="first"`` (the paper's reading, the default): the lowest speed at which S drops
+      below R, the zero of the linear interpolation of S - R at its first sign change
+      (:func:`first_crossing_speed`).  None when soft is already cheaper at the lowest common
+      speed (see :func:`soft_cheaper_at_lowest_speed`) or never cheaper.
+    * ``rule="last"``: the lowest speed from which S stays below R up to the top of the common
+      range (:func:`transition_speed`); differs from ``"first"`` when the curves cross again.
     """
     soft = best_over_gaits(table, "soft", robot)
     rigid = best_over_gaits(table, "rigid", robot)
-    return transition_speed(rigid.speeds, rigid.cot, soft.speeds, soft.cot)
+    if rule == "first":
+        return first_crossing_speed(rigid.speeds, rigid.cot, soft.speeds, soft.cot)
+    if rule == "last":
+        return transition_speed(rigid.speeds, rigid.cot, soft.speeds, soft.cot)
+    raise ProblemDefinitionError(f"unknown v_RS rule {rule!r}; valid: 'first', 'last'")
+
+
+def soft_cheaper_at_lowest_speed(table: TableLike, robot: str | None = None) -> bool | None:
+    """Whether the best soft CoT is below the best rigid one at the lowest speed both have
+    (None without a common speed): then v_RS lies at or below the studied speed range."""
+    soft = best_over_gaits(table, "soft", robot)
+    rigid = best_over_gaits(table, "rigid", robot)
+    common = sorted(set(soft.speeds) & set(rigid.speeds))
+    if not common:
+        return None
+    v = common[0]
+    return bool(soft.cot[soft.speeds.index(v)] < rigid.cot[rigid.speeds.index(v)])
 
 
 def walk_saving(table: TableLike, robot: str | None = None) -> list[tuple[float, float]]:
@@ -254,7 +313,9 @@ def converged_speeds(
 def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
     """The headline numbers of a study (keys of ``study.json``, without the wall time).
 
-    Keys: ``v_wr_rigid``, ``v_wr_soft``, ``v_rs`` [m/s] or None; ``max_walk_saving`` [-] (0-1)
+    Keys: ``v_wr_rigid``, ``v_wr_soft``, ``v_rs`` (first crossing, the paper's reading),
+    ``v_rs_last`` (last crossing) [m/s] or None, ``soft_cheaper_at_lowest_speed``;
+    ``max_walk_saving`` [-] (0-1)
     and ``max_walk_saving_speed`` [m/s] or None; ``walk_saving`` as [[speed, saving], ...];
     ``rigid_run_speeds``, ``soft_run_speeds`` [m/s]; ``cases``, ``converged`` (counts).
     """
@@ -263,7 +324,9 @@ def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
     return {
         "v_wr_rigid": walk_to_run_speed(rows, "rigid"),
         "v_wr_soft": walk_to_run_speed(rows, "soft"),
-        "v_rs": rigid_to_soft_speed(rows),
+        "v_rs": rigid_to_soft_speed(rows, rule="first"),
+        "v_rs_last": rigid_to_soft_speed(rows, rule="last"),
+        "soft_cheaper_at_lowest_speed": soft_cheaper_at_lowest_speed(rows),
         "max_walk_saving": saving,
         "max_walk_saving_speed": saving_speed,
         "walk_saving": [[v, s] for v, s in walk_saving(rows)],

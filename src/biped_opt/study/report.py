@@ -334,9 +334,13 @@ def _headline_rows(study: Mapping[str, Any], table: Table) -> list[tuple[str, st
             (f"walk-to-run speed v_wr, {act}", _fmt(ours, 3, " m/s"), f"{PAPER[key]:g} m/s", note)
         )
     v_rs = study.get("v_rs")
+    last = study.get("v_rs_last")
     note = (
-        "best over gaits and f_h, soft below rigid from here on"
+        "best over gaits and f_h: the first speed at which soft drops below rigid"
+        + (f" (soft below rigid for good from {last:.3f} m/s)" if last not in (None, v_rs) else "")
         if v_rs is not None
+        else "soft already cheaper at the lowest common speed: v_RS at or below the grid"
+        if study.get("soft_cheaper_at_lowest_speed")
         else _why_no_crossing(
             best_over_gaits(table, "rigid"),
             best_over_gaits(table, "soft"),
