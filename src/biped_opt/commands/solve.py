@@ -23,7 +23,12 @@ import json
 import sys
 from pathlib import Path
 
-from biped_opt.commands._options import add_discretisation_arguments, intervals_from_args
+from biped_opt.commands._options import (
+    add_discretisation_arguments,
+    add_model_arguments,
+    intervals_from_args,
+    model_options_from_args,
+)
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
 from biped_opt.gaits.verify import CONSISTENT_DRIFT
@@ -49,6 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="output folder (default ./out/<gait>-<actuation>-<speed>-<clearance>)",
     )
     add_discretisation_arguments(parser)
+    add_model_arguments(parser)
     parser.add_argument("--warm-start", type=Path, default=None, help="result folder to start from")
     parser.add_argument(
         "--no-verify", action="store_true", help="skip the numeric re-simulation check"
@@ -71,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
         intervals=intervals_from_args(args),
         degree=args.degree,
         backend=args.backend,
+        **model_options_from_args(args),
     )
     warm = GaitResult.load(args.warm_start) if args.warm_start else None
     request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)

@@ -43,7 +43,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from biped_opt.commands._options import add_discretisation_arguments, intervals_from_args
+from biped_opt.commands._options import (
+    add_discretisation_arguments,
+    add_model_arguments,
+    intervals_from_args,
+    model_options_from_args,
+)
 from biped_opt.model.cli_options import add_robot_arguments
 from biped_opt.study.grid import ACTUATIONS, GAITS, build_grid, default_grid
 
@@ -72,6 +77,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address"
     )
     add_discretisation_arguments(parser)
+    add_model_arguments(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--retry-failed",
@@ -121,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         degree=args.degree,
         max_iter=args.max_iter,
         backend=args.backend,
+        **model_options_from_args(args),
     )
     done = len(finished_cases(args.out, cases))
     failed = failed_cases(args.out, cases) if args.retry_failed else []

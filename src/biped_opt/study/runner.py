@@ -69,6 +69,8 @@ class StudySettings:
         max_iter: IPOPT iteration limit of each solve.
         backend: symbolic multibody backend (``"auto"``, ``"pinocchio"``, ``"builtin"``).
         verify: re-simulate each converged gait with numeric Pinocchio.
+        rotor_inertia, velocity_limit, min_phase_fraction: the :class:`GaitOptions` modelling
+            choices of the same names.
     """
 
     robot: str = "softlegs"
@@ -80,6 +82,9 @@ class StudySettings:
     max_iter: int = 1500
     backend: str = "auto"
     verify: bool = True
+    rotor_inertia: str = "link"
+    velocity_limit: float | None = None
+    min_phase_fraction: float = 0.08
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "feet", tuple(self.feet))
@@ -96,6 +101,19 @@ class StudySettings:
             raise ProblemDefinitionError(f"degree must be >= 1, got {self.degree!r}")
         if int(self.max_iter) < 0:
             raise ProblemDefinitionError(f"max_iter must be >= 0, got {self.max_iter!r}")
+
+    def gait_options(self):
+        """The :class:`~biped_opt.gaits.builder.GaitOptions` of every case."""
+        from biped_opt.gaits.builder import GaitOptions
+
+        return GaitOptions(
+            intervals=self.intervals,
+            degree=self.degree,
+            backend=self.backend,
+            rotor_inertia=self.rotor_inertia,
+            velocity_limit=self.velocity_limit,
+            min_phase_fraction=self.min_phase_fraction,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (tuples become lists)."""
@@ -194,15 +212,12 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
     """
     from dataclasses import replace
 
-    from biped_opt.gaits.builder import GaitOptions
     from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
     from biped_opt.results import GaitResult
 
     settings = settings or StudySettings()
     robot = load_study_robot(case.robot, settings)
-    options = GaitOptions(
-        intervals=settings.intervals, degree=settings.degree, backend=settings.backend
-    )
+    options = settings.gait_options()
     solver = replace(DEFAULT_SOLVER, max_iter=int(settings.max_iter))
     seed = warm_start if isinstance(warm_start, GaitResult) else None
     result = solve_gait(
