@@ -1,0 +1,192 @@
+"""Meshes fine enough for the springs: refine until no mesh-derived bound binds, then check.
+
+The stiffness upper bound of a series-elastic gait is capped so that the fastest spring mode
+stays resolved by the collocation mesh (:attr:`GaitOptions.resolution`).  The cap comes from
+the mesh, not from the robot: when the optimum sits on it, the reported stiffness and cost are
+artefacts of the discretisation.  :func:`solve_resolved` re-solves such a gait on finer meshes,
+each warm-started from the last, until
+
+* no stiffness sits on a cap below the physical bound ``GaitOptions.stiffness_bounds[1]``, and
+* the local re-simulation drift is at most :data:`RESOLVED_DRIFT`,
+
+or the refinement budget is spent (then the result says so).  Refinement raises the
+collocation degree first (Radau degree 3 -> 5 resolves ``omega h`` up to 3.83 instead of 1.41
+at a per-interval error of 1e-3, a 7.4 times higher stiffness cap for 5/3 of the variables),
+then doubles the intervals of both phases (4 times the cap for twice the variables).
+
+:func:`mesh_check` re-solves a result on a mesh with twice the intervals and reports the
+relative changes of the cost and of the stiffness: a result is mesh-independent when they are
+below :data:`MESH_COST_TOLERANCE` and :data:`MESH_STIFFNESS_TOLERANCE`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from biped_opt.gaits.builder import GaitOptions
+from biped_opt.gaits.solve import GaitRequest, solve_gait
+from biped_opt.gaits.stride import Gait
+from biped_opt.ocp import SolverOptions
+from biped_opt.results import GaitResult
+
+RESOLVED_DRIFT = 1e-3
+"""Largest local re-simulation drift of a resolved gait (state units, see verify)."""
+
+MESH_COST_TOLERANCE = 0.01
+"""Largest relative change of the cost on a mesh twice as fine [-]."""
+
+MESH_STIFFNESS_TOLERANCE = 0.05
+"""Largest relative change of any stiffness on a mesh twice as fine [-]."""
+
+MAX_DEGREE = 5
+"""Highest collocation degree the refinement uses before it adds intervals."""
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """How far :func:`solve_resolved` may refine.
+
+    Attributes:
+        max_rounds: largest number of re-solves after the first solve.
+        drift_limit: local re-simulation drift that triggers a refinement.
+    """
+
+    max_rounds: int = 2
+    drift_limit: float = RESOLVED_DRIFT
+
+
+def capped_stiffness(result: GaitResult, options: GaitOptions) -> list[str]:
+    """Stiffness parameters that sit on a cap below the physical upper bound (labels)."""
+    bounds = result.meta.get("active_bounds", {}).get("stiffness", {})
+    top = float(options.stiffness_bounds[1])
+    return [
+        label
+        for label, b in bounds.items()
+        if b["active"] == "upper" and b["upper"] < top * (1.0 - 1e-9)
+    ]
+
+
+def _drift(result: GaitResult) -> float:
+    v = result.meta.get("verification") or {}
+    d = v.get("resim_drift_local")
+    return float("inf") if d is None else float(d)
+
+
+def refined_options(options: GaitOptions, gait: Gait | str) -> GaitOptions:
+    """The next finer discretisation: degree up to :data:`MAX_DEGREE`, then twice the
+    intervals of both phases."""
+    if options.degree < MAX_DEGREE:
+        return replace(options, degree=MAX_DEGREE)
+    n1, n2 = options.phase_intervals(Gait(gait))
+    return replace(options, intervals=(2 * n1, 2 * n2))
+
+
+def _round_record(result: GaitResult, options: GaitOptions, reasons: list[str]) -> dict:
+    return {
+        "intervals": list(options.phase_intervals(Gait(result.meta["gait"]))),
+        "degree": int(options.degree),
+        "status": result.status,
+        "cot": result.cot,
+        "stiffness": result.meta.get("stiffness"),
+        "resim_drift_local": _drift(result),
+        "refine_because": reasons,
+    }
+
+
+def solve_resolved(
+    robot,
+    request: GaitRequest,
+    options: GaitOptions | None = None,
+    solver: SolverOptions | None = None,
+    warm_start: GaitResult | None = None,
+    refinement: Refinement | None = None,
+) -> GaitResult:
+    """Solve a gait and refine its mesh until the springs are resolved (module docstring).
+
+    Args:
+        robot: a loaded robot.
+        request: gait, actuation, speed [m/s], clearance [m].
+        options: modelling choices of the first solve (default :class:`GaitOptions`).
+        solver: IPOPT options (default the gait default).
+        warm_start: an earlier result seeding the first solve.
+        refinement: the refinement budget (default :class:`Refinement`).
+
+    Returns:
+        The last result, verified, with ``meta["mesh_refinement"]``: one record per solve
+        (intervals, degree, status, cot, stiffness, drift, what triggered the next round) and
+        ``meta["resolved"]``: True when the last solve is optimal with no stiffness on a mesh
+        cap and a drift within the limit.
+    """
+    options = options or GaitOptions()
+    refinement = refinement or Refinement()
+    result = solve_gait(robot, request, options, solver, warm_start=warm_start, verify=True)
+    history = []
+    for _ in range(int(refinement.max_rounds) + 1):
+        reasons = _refine_reasons(result, options, refinement)
+        history.append(_round_record(result, options, reasons))
+        if not reasons or not result.success or len(history) > refinement.max_rounds:
+            break
+        options = refined_options(options, request.gait)
+        result = solve_gait(robot, request, options, solver, warm_start=result, verify=True)
+    result.meta["mesh_refinement"] = history
+    result.meta["resolved"] = bool(result.status == "optimal" and not history[-1]["refine_because"])
+    return result
+
+
+def _refine_reasons(result: GaitResult, options: GaitOptions, refinement: Refinement):
+    if not result.success:
+        return []
+    reasons = [f"stiffness {label} on the mesh cap" for label in capped_stiffness(result, options)]
+    if _drift(result) > refinement.drift_limit:
+        reasons.append(f"re-simulation drift {_drift(result):.2g} > {refinement.drift_limit:g}")
+    return reasons
+
+
+def mesh_check(
+    robot,
+    result: GaitResult,
+    options: GaitOptions,
+    solver: SolverOptions | None = None,
+) -> dict:
+    """Re-solve a result on twice the intervals and compare (warm-started from it).
+
+    Args:
+        robot: the robot the result was solved for.
+        result: a converged result.
+        options: the options it was solved with (intervals, degree, ...).
+        solver: IPOPT options.
+
+    Returns:
+        ``intervals`` and ``degree`` of the finer mesh, its ``status``, ``cot``,
+        ``cot_change`` (relative), ``stiffness_change`` (largest relative change over the
+        joints, 0 for rigid) and ``independent`` (both within the tolerances, the finer
+        solve converged).
+    """
+    m = result.meta
+    gait = Gait(m["gait"])
+    n1, n2 = options.phase_intervals(gait)
+    fine_options = replace(options, intervals=(2 * n1, 2 * n2))
+    request = GaitRequest(m["gait"], m["actuation"], m["speed"], m["clearance"])
+    fine = solve_gait(robot, request, fine_options, solver, warm_start=result, verify=False)
+    cot_change = abs(fine.cot - result.cot) / abs(result.cot)
+    k_change = 0.0
+    if m.get("stiffness"):
+        k0 = np.array(list(m["stiffness"].values()), dtype=float)
+        k1 = np.array([fine.meta["stiffness"][j] for j in m["stiffness"]], dtype=float)
+        k_change = float(np.max(np.abs(k1 - k0) / np.abs(k0)))
+    return {
+        "intervals": [2 * n1, 2 * n2],
+        "degree": int(options.degree),
+        "status": fine.status,
+        "cot": fine.cot,
+        "stiffness": fine.meta.get("stiffness"),
+        "cot_change": float(cot_change),
+        "stiffness_change": k_change,
+        "independent": bool(
+            fine.success
+            and cot_change < MESH_COST_TOLERANCE
+            and k_change < MESH_STIFFNESS_TOLERANCE
+        ),
+    }

@@ -1,0 +1,69 @@
+"""Mesh refinement for resolved springs: what triggers it and what the next mesh is."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from biped_opt.gaits.builder import GaitOptions, build_gait
+from biped_opt.gaits.refine import (
+    MAX_DEGREE,
+    Refinement,
+    _refine_reasons,
+    capped_stiffness,
+    refined_options,
+)
+from biped_opt.model import load_robot
+from biped_opt.ocp import DirectCollocation
+from biped_opt.ocp.solution import Status
+from biped_opt.results import GaitResult
+
+
+def _fake_result(k_bounds: dict, drift: float, status=Status.OPTIMAL) -> GaitResult:
+    meta = {
+        "status": status.value,
+        "gait": "walk",
+        "active_bounds": {"stiffness": k_bounds},
+        "verification": {"resim_drift_local": drift},
+    }
+    return GaitResult(meta=meta, solution=None)
+
+
+def test_refined_options_raise_the_degree_then_double_the_intervals():
+    o = GaitOptions()
+    o1 = refined_options(o, "walk")
+    assert o1.degree == MAX_DEGREE and o1.intervals is None
+    o2 = refined_options(o1, "walk")
+    assert o2.degree == MAX_DEGREE and o2.intervals == (48, 16)
+    assert refined_options(o2, "run").intervals == (96, 32)
+
+
+def test_only_a_cap_below_the_physical_bound_triggers_refinement():
+    top = GaitOptions().stiffness_bounds[1]
+    on_cap = {"value": 8.6, "lower": 1.0, "upper": 8.6, "active": "upper", "multiplier": -0.1}
+    on_top = {"value": top, "lower": 1.0, "upper": top, "active": "upper", "multiplier": -0.1}
+    free = {"value": 5.0, "lower": 1.0, "upper": 8.6, "active": None, "multiplier": 0.0}
+    r = _fake_result({"hip": on_cap, "knee": on_top, "ankle": free}, drift=1e-5)
+    assert capped_stiffness(r, GaitOptions()) == ["hip"]
+    reasons = _refine_reasons(r, GaitOptions(), Refinement())
+    assert reasons == ["stiffness hip on the mesh cap"]
+    drifting = _fake_result({"ankle": free}, drift=3e-3)
+    assert "drift" in _refine_reasons(drifting, GaitOptions(), Refinement())[0]
+    failed = _fake_result({"hip": on_cap}, drift=1.0, status=Status.MAX_ITER)
+    assert _refine_reasons(failed, GaitOptions(), Refinement()) == []
+
+
+def test_the_finer_mesh_raises_the_stiffness_cap_as_the_stability_function_says():
+    """Degree 5 resolves omega h up to 3.83 instead of 1.41: the cap (omega^2 ~ k) rises by the
+    square of the ratio; twice the intervals raise it four times more."""
+    robot = load_robot("softlegs")
+    caps = []
+    opts = GaitOptions(backend="builtin")
+    for _ in range(3):
+        gp = build_gait(robot, "walk", "soft", 0.4, 0.01, opts)
+        (par,) = gp.problem.parameters
+        caps.append(np.asarray(par.arrays()[1], dtype=float))
+        opts = refined_options(opts, "walk")
+    r3 = DirectCollocation(3).resolved_step(1e-3)
+    r5 = DirectCollocation(5).resolved_step(1e-3)
+    np.testing.assert_allclose(caps[1] / caps[0], (r5 / r3) ** 2, rtol=1e-9)
+    np.testing.assert_allclose(caps[2] / caps[1], 4.0, rtol=1e-9)
