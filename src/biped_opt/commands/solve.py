@@ -30,6 +30,7 @@ from biped_opt.commands._options import (
     model_options_from_args,
 )
 from biped_opt.gaits.builder import GaitOptions
+from biped_opt.gaits.refine import solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
 from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.model.cli_options import add_robot_arguments, load_robot_from_args
@@ -59,6 +60,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-verify", action="store_true", help="skip the numeric re-simulation check"
     )
+    parser.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="solve on the given mesh only (default: refine the mesh until no stiffness sits on "
+        "a mesh-derived cap and the re-simulation drift is <= 1e-3)",
+    )
 
 
 def default_out(args: argparse.Namespace) -> Path:
@@ -86,14 +93,13 @@ def run(args: argparse.Namespace) -> int:
         f"f_h = {args.clearance} m ...",
         flush=True,
     )
-    result = solve_gait(
-        robot,
-        request,
-        options,
-        replace(DEFAULT_SOLVER, max_iter=args.max_iter),
-        warm_start=warm,
-        verify=not args.no_verify,
-    )
+    solver = replace(DEFAULT_SOLVER, max_iter=args.max_iter)
+    if args.no_refine or args.no_verify:
+        result = solve_gait(
+            robot, request, options, solver, warm_start=warm, verify=not args.no_verify
+        )
+    else:
+        result = solve_resolved(robot, request, options, solver, warm_start=warm)
     result.meta["robot_args"] = {
         "robot": args.robot,
         "foot": args.foot,

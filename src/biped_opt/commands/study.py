@@ -78,6 +78,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_discretisation_arguments(parser)
     add_model_arguments(parser)
+    parser.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="solve every case on the given mesh only (default: refine it until no stiffness "
+        "sits on a mesh-derived cap and the re-simulation drift is <= 1e-3)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--retry-failed",
@@ -127,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
         degree=args.degree,
         max_iter=args.max_iter,
         backend=args.backend,
+        refine=not args.no_refine,
         **model_options_from_args(args),
     )
     done = len(finished_cases(args.out, cases))

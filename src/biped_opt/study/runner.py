@@ -71,6 +71,8 @@ class StudySettings:
         verify: re-simulate each converged gait with numeric Pinocchio.
         rotor_inertia, velocity_limit, min_phase_fraction: the :class:`GaitOptions` modelling
             choices of the same names.
+        refine: solve each case with :func:`biped_opt.gaits.refine.solve_resolved` (finer
+            meshes until no stiffness sits on a mesh cap and the drift is <= 1e-3).
     """
 
     robot: str = "softlegs"
@@ -85,6 +87,7 @@ class StudySettings:
     rotor_inertia: str = "link"
     velocity_limit: float | None = None
     min_phase_fraction: float = 0.08
+    refine: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "feet", tuple(self.feet))
@@ -212,6 +215,7 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
     """
     from dataclasses import replace
 
+    from biped_opt.gaits.refine import solve_resolved
     from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
     from biped_opt.results import GaitResult
 
@@ -220,14 +224,13 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
     options = settings.gait_options()
     solver = replace(DEFAULT_SOLVER, max_iter=int(settings.max_iter))
     seed = warm_start if isinstance(warm_start, GaitResult) else None
-    result = solve_gait(
-        robot,
-        GaitRequest(case.gait, case.actuation, case.speed, case.clearance),
-        options,
-        solver,
-        warm_start=seed,
-        verify=settings.verify,
-    )
+    request = GaitRequest(case.gait, case.actuation, case.speed, case.clearance)
+    if settings.refine:
+        result = solve_resolved(robot, request, options, solver, warm_start=seed)
+    else:
+        result = solve_gait(
+            robot, request, options, solver, warm_start=seed, verify=settings.verify
+        )
     result.meta["case_id"] = case.id
     result.meta["study_settings"] = settings.to_dict()
     return CaseResult(record=case_record(result.meta), payload=result)
