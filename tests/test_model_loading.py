@@ -12,6 +12,7 @@ import yourdfpy
 
 from biped_opt import FootSpec, load_robot
 from biped_opt.errors import (
+    ActuationError,
     RobotDescriptionError,
     RobotNotFoundError,
     SymmetryError,
@@ -124,9 +125,10 @@ def test_floating_root_and_continuous_joint_are_replaced(tmp_path):
         '<robot name="pointfoot_biped">\n  <link name="world"/>\n'
         '  <joint name="root" type="floating"><parent link="world"/><child link="torso"/></joint>',
     )
-    text = text.replace(
-        '<joint name="hip_a" type="revolute">', '<joint name="hip_a" type="continuous">'
-    )
+    for hip in ("hip_a", "hip_b"):  # both: paired joints must have mirrored limits
+        text = text.replace(
+            f'<joint name="{hip}" type="revolute">', f'<joint name="{hip}" type="continuous">'
+        )
     robot = load_robot(_write(tmp_path, text), **POINTFOOT_ARGS)
     m = robot.model
     assert m.nq == m.nv == 7
@@ -141,9 +143,18 @@ requires_erd = pytest.mark.skipif(example_robot_data_dir() is None, reason="no e
 
 
 @requires_erd
-def test_example_robot_data_planar_double_pendulum():
-    """Joint axes along x: the whole robot is turned so that they are along world y."""
-    robot = load_robot("double_pendulum")
+def test_example_robot_data_planar_double_pendulum(tmp_path):
+    """Joint axes along x: the whole robot is turned so that they are along world y.
+
+    The URDF as shipped has no actuator (every effort limit is 0) and is refused; with efforts
+    it loads.
+    """
+    with pytest.raises(ActuationError, match="no joint is actuated"):
+        load_robot("double_pendulum")
+    path = example_robot_data_dir() / "double_pendulum_description" / "urdf"
+    text = (path / "double_pendulum.urdf").read_text()
+    text = re.sub(r'effort="0"', 'effort="5"', text)
+    robot = load_robot(_write(tmp_path, text))
     assert robot.model.nq == robot.model.nv == 5
     assert robot.locked_joints == ()
     for axis in _y_axes(robot):

@@ -41,8 +41,28 @@ class UnknownNameError(RobotDescriptionError):
         super().__init__(f"unknown {kind} {name!r}; available {kind}s: {_listing(self.available)}")
 
 
+class InvalidNumberError(RobotDescriptionError):
+    """A number of a robot description is not a finite decimal number."""
+
+
+class InertialError(RobotDescriptionError):
+    """A link's mass or inertia is physically impossible (negative, indefinite, ...)."""
+
+
+class ActuationError(RobotDescriptionError):
+    """The robot has no actuated joint, or an actuator's data are invalid."""
+
+
+class FootError(RobotDescriptionError):
+    """The feet of a robot are ill-defined (the same frame twice, ...)."""
+
+
 class SymmetryError(RobotDescriptionError):
     """The left/right symmetry map does not pair the joints of the model."""
+
+
+class MirrorError(SymmetryError):
+    """Paired joints do not mirror each other (limits, kinematics or inertia differ)."""
 
 
 class BackendError(BipedOptError):
@@ -59,3 +79,11 @@ class SolverError(BipedOptError):
 
 class ResultFileError(BipedOptError):
     """A saved result is missing, incomplete or of an unknown format."""
+
+
+class DamagedResultError(ResultFileError):
+    """A result file exists but is truncated, malformed or inconsistent with its partner."""
+
+
+class OutputLocationError(BipedOptError):
+    """An output location cannot receive the files a command would write there."""

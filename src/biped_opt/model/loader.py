@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from biped_opt.errors import RobotDescriptionError, UnknownNameError
 from biped_opt.model import urdf_extensions as ux
+from biped_opt.model import validation
 from biped_opt.model.planar import frame_planar_jacobian, frame_planar_pose
 from biped_opt.model.resources import example_robot_data_dir, resolve_robot
 from biped_opt.model.robot import ActuatorSpec, Foot, FootSpec, LoopClosure, Robot
@@ -39,6 +40,7 @@ def load_robot(
     sagittal_reduction: bool | None = None,
     motor_inertia: float = 0.0,
     motor_damping: float = 0.0,
+    mirrored_inertia: bool = True,
 ) -> Robot:
     """Load a robot as a planar model.
 
@@ -52,9 +54,13 @@ def load_robot(
     example-robot-data robots, False otherwise (then such a joint is an error).
     motor_inertia [kg m^2], motor_damping [N m s/rad]: defaults for actuated joints without a
     ``<biped_opt:actuator>`` element (whose torque limit is the URDF effort limit).
+    mirrored_inertia: require mirrored link inertias on the two legs (see
+    :func:`biped_opt.model.validation.check_robot`; off only for a slightly asymmetric robot).
+    Invalid robots (:mod:`biped_opt.model.validation`) raise a RobotDescriptionError subclass.
     """
     path, kind = resolve_robot(source)
     desc = ux.read_urdf(path)
+    validation.check_description(desc)
     reduce = (kind == "example-robot-data") if sagittal_reduction is None else sagittal_reduction
     masses = ux.link_masses(desc)
     ux.strip_floating_root(desc)
@@ -168,6 +174,7 @@ def load_robot(
         link_masses=masses,
         _visual_builder=visual_builder,
     )
+    validation.check_robot(robot, mirrored_inertia=mirrored_inertia)
     robot._q_reference = _solve_reference(robot, desc.reference, path)
     return robot
 

@@ -63,26 +63,69 @@ def example_robot_data_dir() -> Path | None:
     return None
 
 
+_ERD_FOLDER_SUFFIXES = ("_description", "_data")
+
+
+def _erd_index(root: Path) -> dict[str, Path]:
+    """Robot name -> URDF of an example-robot-data tree.
+
+    Every ``*.urdf`` is found by its file stem (``solo12``, ``talos_reduced``); a robot folder
+    ``<name>_description`` or ``<name>_data`` also gives ``<name>``: its ``<name>.urdf``, else
+    its ``<name>_reduced.urdf``, else its only URDF.
+    """
+    files = sorted(root.rglob("*.urdf"))
+    index: dict[str, Path] = {}
+    for f in files:
+        index.setdefault(f.stem, f)
+    for folder in sorted(p for p in root.iterdir() if p.is_dir()):
+        for suffix in _ERD_FOLDER_SUFFIXES:
+            if not folder.name.endswith(suffix):
+                continue
+            name = folder.name[: -len(suffix)]
+            inside = [f for f in files if folder in f.parents]
+            by_stem = {f.stem: f for f in inside}
+            choice = by_stem.get(name) or by_stem.get(f"{name}_reduced")
+            if choice is None and len(inside) == 1:
+                choice = inside[0]
+            if choice is not None:
+                index.setdefault(name, choice)
+    return index
+
+
 def example_robot_data_names() -> list[str]:
-    """Robot names ``<name>`` with ``<name>_description/urdf/<name>.urdf`` in example-robot-data."""
+    """Names of the example-robot-data robots that have a URDF (see :func:`_erd_index`)."""
     root = example_robot_data_dir()
-    if root is None:
-        return []
-    names = []
-    for d in root.glob("*_description"):
-        name = d.name[: -len("_description")]
-        if (d / "urdf" / f"{name}.urdf").is_file():
-            names.append(name)
-    return sorted(names)
+    return sorted(_erd_index(root)) if root is not None else []
 
 
 def example_robot_data_urdf(name: str) -> Path | None:
-    """URDF of example-robot-data robot ``name``, or None."""
+    """URDF of example-robot-data robot ``name`` (``talos``, ``solo12``, ``bolt``, ...), or None.
+
+    Raises RobotNotFoundError when the robot's folder exists but holds no URDF (``cassie``:
+    SDF only).
+    """
     root = example_robot_data_dir()
-    if root is None:
+    if root is None or not name or "/" in name:
         return None
-    path = root / f"{name}_description" / "urdf" / f"{name}.urdf"
-    return path if path.is_file() else None
+    found = _erd_index(root).get(name)
+    if found is not None:
+        return found
+    for suffix in _ERD_FOLDER_SUFFIXES:
+        folder = root / f"{name}{suffix}"
+        if folder.is_dir():
+            urdfs = sorted(p.stem for p in folder.rglob("*.urdf"))
+            if urdfs:
+                raise RobotNotFoundError(
+                    f"example-robot-data folder {folder.name!r} holds several robots: "
+                    f"{', '.join(urdfs)}; give one of these names"
+                )
+            others = sorted(p.name for p in folder.rglob("*") if p.suffix in (".sdf", ".xacro"))
+            raise RobotNotFoundError(
+                f"example-robot-data robot {name!r} ({folder.name}) has no URDF file "
+                f"(found: {', '.join(others[:6]) or 'no robot description'}); biped_opt reads "
+                "URDF only: convert the model to URDF and pass its path"
+            )
+    return None
 
 
 def resolve_robot(source: str | Path) -> tuple[Path, str]:
