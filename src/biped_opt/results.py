@@ -8,10 +8,7 @@ Viewers and plots read results only; nothing here builds an NLP.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,23 +17,10 @@ import numpy as np
 
 from biped_opt.errors import ResultFileError
 from biped_opt.ocp import Solution
+from biped_opt.result_checks import FORMAT, REQUIRED_KEYS
+from biped_opt.result_io import read_result_files, result_folder, write_result_files
 
-FORMAT = "biped_opt.gait/1"
-REQUIRED_KEYS = (
-    "status",
-    "cot",
-    "stiffness",
-    "gait",
-    "actuation",
-    "speed",
-    "clearance",
-    "step_length",
-    "half_period",
-    "switch_time",
-    "iterations",
-    "solve_time_s",
-    "max_constraint_violation",
-)
+__all__ = ["FORMAT", "REQUIRED_KEYS", "GaitResult"]
 
 
 @dataclass
@@ -128,74 +112,51 @@ class GaitResult:
 
     # ------------------------------------------------------------------ persistence
     def save(self, folder: str | Path) -> Path:
-        """Write ``result.json`` and ``result.npz`` into ``folder`` (atomically each)."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
+        """Write ``result.json`` and ``result.npz`` into ``folder`` as one unit.
+
+        See :mod:`biped_opt.result_io`: the folder is checked first, both files carry one
+        ``result_id`` and a user URDF named by ``meta["robot_record"]`` is copied beside them.
+        """
         arrays, sol_meta = self.solution.to_dict()
         t, q = self.configurations()
         arrays = {f"solution.{k}": v for k, v in arrays.items()}
         arrays["samples.t"] = t
         arrays["samples.q"] = q
         meta = dict(self.meta, format=FORMAT, solution=sol_meta)
-        _atomic_write(folder / "result.npz", lambda f: np.savez_compressed(f, **arrays))
-        text = json.dumps(_jsonable(meta), indent=2, allow_nan=False)
-        _atomic_write(folder / "result.json", lambda f: f.write(text.encode()))
-        return folder
+        meta.pop("result_id", None)
+        record = meta.get("robot_record")
+        urdf = None
+        if isinstance(record, dict) and record.get("source") == "file" and record.get("urdf"):
+            urdf = Path(record["urdf"])
+        return write_result_files(folder, meta, arrays, urdf_copy=urdf)
 
     @classmethod
     def load(cls, folder: str | Path) -> GaitResult:
-        """Read a result folder written by :meth:`save`."""
-        folder = Path(folder)
-        jpath, npath = folder / "result.json", folder / "result.npz"
-        for p in (jpath, npath):
-            if not p.is_file():
-                raise ResultFileError(
-                    f"{p} is missing; a result folder holds result.json and result.npz "
-                    "(written by `biped-opt solve`)"
-                )
-        try:
-            meta = json.loads(jpath.read_text())
-        except json.JSONDecodeError as exc:
-            raise ResultFileError(f"{jpath} is not valid JSON: {exc}") from None
-        if meta.get("format") != FORMAT:
-            raise ResultFileError(
-                f"{jpath} has format {meta.get('format')!r}; this version reads {FORMAT!r}"
-            )
-        missing = [k for k in REQUIRED_KEYS if k not in meta]
-        if missing:
-            raise ResultFileError(f"{jpath} lacks the keys {missing}")
-        with np.load(npath) as data:
-            arrays = {
-                k[len("solution.") :]: data[k] for k in data.files if k.startswith("solution.")
-            }
-        solution = Solution.from_dict(arrays, meta.pop("solution"))
-        return cls(meta=meta, solution=solution)
+        """Read and validate a result folder written by :meth:`save` (or its result.json).
+
+        Raises ResultFileError (DamagedResultError for a damaged or inconsistent file).
+        """
+        folder = result_folder(folder)
+        meta, arrays = read_result_files(folder)
+        sol_meta = _with_nan(meta.pop("solution"))
+        solution = Solution.from_dict(
+            {k[len("solution.") :]: v for k, v in arrays.items() if k.startswith("solution.")},
+            sol_meta,
+        )
+        return cls(meta=meta, solution=solution, extra={"folder": folder})
 
 
-def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        value = float(obj)
-        return value if math.isfinite(value) else None
-    return obj
+def _with_nan(sol_meta: dict[str, Any]) -> dict[str, Any]:
+    """JSON null back to NaN in the solution's numeric fields (non-finite values are null)."""
+    out = dict(sol_meta)
+    for key in ("cost", "max_constraint_violation"):
+        if out.get(key) is None:
+            out[key] = float("nan")
+    out["timings"] = {k: (float("nan") if v is None else v) for k, v in out["timings"].items()}
+    out["constraint_violations"] = {
+        k: (float("nan") if v is None else v)
+        for k, v in (out.get("constraint_violations") or {}).items()
+    }
+    out.setdefault("return_status", "unknown")
+    out.setdefault("iterations", 0)
+    return out

@@ -1,21 +1,27 @@
 """Play a solved gait in the browser (Meshcat), or write it as one standalone HTML file.
 
-DIR is a folder written by `biped-opt solve`.  A few gait cycles are built from the half cycle
-by the left/right symmetry.  Without --html a Meshcat server is started on 127.0.0.1 only and
-the page is opened in the default browser; stop it with Ctrl-C.  With --html FILE nothing is
-served: FILE plays the gait in a loop when opened in any browser, offline.
+DIR is a result folder: one written by `biped-opt solve`, a study's DIR/results/<case id>/, or
+one saved from Python with GaitResult.save (its result.json is accepted too).  The robot is
+rebuilt from the record in result.json (built-in or example-robot-data name, or the absolute
+URDF path with its feet and joint pairs; the folder's robot.urdf copy when that file is gone),
+from any working directory; a warning says when the URDF has changed since the solve.  A few
+gait cycles are built from the half cycle by the left/right symmetry.  Without --html a Meshcat
+server is started on 127.0.0.1 only, its URL printed as soon as it serves, and the page opened
+in the default browser; stop it with Ctrl-C (or SIGTERM / SIGHUP).  With --html FILE nothing
+is served: FILE plays the gait in a loop when opened in any browser, offline.
 
 examples:
   biped-opt play out/walk-soft-0.40-0.010
   biped-opt play out/walk-soft-0.40-0.010 --html walk.html
+  biped-opt play study/results/walk-rigid-0.400-0.010 --no-browser
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+import warnings
 from pathlib import Path
-
-from biped_opt.model.cli_options import robot_arguments
 
 NAME = "play"
 HELP = "play a solved gait in the browser (Meshcat) or write a standalone HTML file"
@@ -29,17 +35,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-browser", action="store_true", help="serve without opening")
 
 
+def _announce(url: str) -> None:
+    print(f"serving at {url} (Ctrl-C to stop)", flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     """Load the result and its robot, then serve or write the playback."""
-    from biped_opt.model.loader import load_robot
+    from biped_opt.result_robot import RobotChangedWarning, load_result_robot
     from biped_opt.results import GaitResult
     from biped_opt.viz import serve, write_html
 
     result = GaitResult.load(args.result)
-    ra = result.meta.get("robot_args") or {"robot": result.meta.get("robot_source")}
-    robot = load_robot(
-        ra["robot"], **robot_arguments(ra.get("foot"), ra.get("pair"), ra.get("sagittal"))
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RobotChangedWarning)
+        robot = load_result_robot(result.meta, result.extra["folder"])
+    for w in caught:
+        print(f"biped-opt play: warning: {w.message}", file=sys.stderr)
     times, qs = result.configurations()
     step = float(result.meta["step_length"])
     if args.html:
@@ -48,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"written {path}")
         return 0
-    url = serve(
+    serve(
         robot,
         times,
         qs,
@@ -56,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
         step_length=step,
         half_cycles=args.half_cycles,
         block=True,
+        on_ready=_announce,
     )
-    print(f"served at {url}")
+    print("server stopped")
     return 0

@@ -77,9 +77,12 @@ def run(args: argparse.Namespace) -> int:
     """Solve, save, print a summary; exit 0 when converged."""
     from dataclasses import replace
 
+    from biped_opt.result_io import check_output_folder
+    from biped_opt.result_robot import check_warm_start
     from biped_opt.results import GaitResult
 
     robot = load_robot_from_args(args)
+    out = check_output_folder(args.out or default_out(args))
     options = GaitOptions(
         intervals=intervals_from_args(args),
         degree=args.degree,
@@ -87,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         **model_options_from_args(args),
     )
     warm = GaitResult.load(args.warm_start) if args.warm_start else None
+    if warm is not None:
+        check_warm_start(warm.meta, robot, str(args.warm_start))
     request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
     print(
         f"solving {args.gait} ({args.actuation}) of {robot.name} at {args.speed} m/s, "
@@ -100,13 +105,6 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         result = solve_resolved(robot, request, options, solver, warm_start=warm)
-    result.meta["robot_args"] = {
-        "robot": args.robot,
-        "foot": args.foot,
-        "pair": args.pair,
-        "sagittal": args.sagittal,
-    }
-    out = args.out or default_out(args)
     result.save(out)
     m = result.meta
     keys = ("status", "cot", "stiffness", "switch_time", "iterations", "solve_time_s")

@@ -120,9 +120,11 @@ def _speed(x) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run or resume the study, then print the report path and the headline numbers."""
+    from biped_opt.result_io import check_output_folder
     from biped_opt.study.runner import StudySettings, run_study
     from biped_opt.study.sweep import failed_cases, finished_cases
 
+    check_output_folder(args.out, "study folder")
     cases = _cases(args)
     settings = StudySettings(
         robot=args.robot,

@@ -18,6 +18,7 @@ from biped_opt.gaits.bounds import active_bounds
 from biped_opt.gaits.builder import ActuationKind, GaitOptions, GaitProblem, build_gait
 from biped_opt.gaits.guess import soft_guess_from_rigid
 from biped_opt.ocp import Solution, SolverOptions, solve
+from biped_opt.result_robot import robot_record
 from biped_opt.results import GaitResult
 
 
@@ -99,6 +100,7 @@ def solve_gait(
     else:
         solution = staged_solve(gp, solver, initial_guess=seed, stages=stages)
     meta = describe_solution(gp, solution)
+    meta["robot_record"] = robot_record(robot)
     meta["build_time_s"] = build_s
     meta["wall_time_s"] = time.perf_counter() - t_start
     if homotopy is not None:

@@ -21,13 +21,14 @@ import io
 import math
 import os
 import queue
+import signal
 import subprocess
 import sys
 import threading
 import time
 import webbrowser
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -464,7 +465,7 @@ def _drain(stream: Any, keep: deque) -> None:
 
 
 def _start_server() -> _Server:
-    cmd = [sys.executable, "-u", "-m", "biped_opt.viz._loopback_server"]
+    cmd = [sys.executable, "-u", "-m", "biped_opt.viz._loopback_server", str(os.getpid())]
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
     )
@@ -529,19 +530,22 @@ def serve(
     half_cycles: int = DEFAULT_HALF_CYCLES,
     fps: float = DEFAULT_FPS,
     block: bool = False,
+    on_ready: Callable[[str], None] | None = None,
 ) -> str:
     """Serve a looping playback of the gait on http://127.0.0.1 and return its URL.
 
     The meshcat server (a subprocess) listens on the loopback interface only, for both its
     HTTP/WebSocket and ZeroMQ sockets.  It lives until ``stop_server(url)`` or the end of this
-    Python process.
+    Python process (it also stops by itself when this process is gone, even after SIGKILL).
+    With ``block``, SIGTERM and SIGHUP end the wait like Ctrl-C (SIGINT) and stop the server.
 
     Args:
         robot: a loaded robot.
         times, qs: one half cycle [s], (N x nq).
         open_browser: open the URL in the default web browser.
         step_length, half_cycles, fps: see ``playback_frames``.
-        block: wait (until Ctrl-C) and stop the server before returning.
+        block: wait (until Ctrl-C, SIGTERM or SIGHUP) and stop the server before returning.
+        on_ready: called with the URL as soon as the scene is served (before blocking).
 
     Returns:
         The URL of the viewer page, ``http://127.0.0.1:<port>/static/``.
@@ -565,14 +569,41 @@ def serve(
     except BaseException:
         stop_server(server.web_url)
         raise
+    if on_ready is not None:
+        on_ready(server.web_url)
     if open_browser:
         webbrowser.open(server.web_url, new=2)
     if block:
         try:
-            while server.process.poll() is None:
-                time.sleep(0.5)
-        except KeyboardInterrupt:
+            with _stop_signals():
+                while server.process.poll() is None:
+                    time.sleep(0.2)
+        except (KeyboardInterrupt, _StopSignal):
             pass
         finally:
-            stop_server(server.web_url)
+            if server.web_url in _SERVERS:
+                stop_server(server.web_url)
     return server.web_url
+
+
+class _StopSignal(Exception):
+    """Raised in the main thread by SIGTERM / SIGHUP while a blocking ``serve`` waits."""
+
+
+@contextlib.contextmanager
+def _stop_signals():
+    """SIGTERM and SIGHUP raise :class:`_StopSignal` (main thread only; restored after)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):  # noqa: ARG001 - signal handler signature
+        raise _StopSignal(signum)
+
+    wanted = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    previous = {sig: signal.signal(sig, handler) for sig in wanted}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
