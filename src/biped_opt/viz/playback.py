@@ -552,20 +552,31 @@ def serve(
     """
     # validate before starting a process
     playback_frames(robot, times, qs, step_length=step_length, half_cycles=half_cycles, fps=fps)
+    scene = {"step_length": step_length, "half_cycles": half_cycles, "fps": fps}
+    if not block:
+        return _serve_scene(robot, times, qs, open_browser, on_ready, scene).web_url
+    server = None
+    try:
+        with _stop_signals():  # installed first: a signal at any point stops the server
+            server = _serve_scene(robot, times, qs, open_browser, on_ready, scene)
+            while server.process.poll() is None:
+                time.sleep(0.2)
+    except (KeyboardInterrupt, _StopSignal):
+        pass
+    finally:
+        if server is not None and server.web_url in _SERVERS:
+            stop_server(server.web_url)
+    return server.web_url if server is not None else ""
+
+
+def _serve_scene(robot, times, qs, open_browser, on_ready, scene) -> _Server:
+    """Start a server, build the scene in it, announce its URL and open the browser."""
     server = _start_server()
     _SERVERS[server.web_url] = server
     try:
         with contextlib.redirect_stdout(io.StringIO()):
             server.visualizer = meshcat.Visualizer(zmq_url=server.zmq_url)
-        build_scene(
-            server.visualizer,
-            robot,
-            times,
-            qs,
-            step_length=step_length,
-            half_cycles=half_cycles,
-            fps=fps,
-        )
+        build_scene(server.visualizer, robot, times, qs, **scene)
     except BaseException:
         stop_server(server.web_url)
         raise
@@ -573,17 +584,7 @@ def serve(
         on_ready(server.web_url)
     if open_browser:
         webbrowser.open(server.web_url, new=2)
-    if block:
-        try:
-            with _stop_signals():
-                while server.process.poll() is None:
-                    time.sleep(0.2)
-        except (KeyboardInterrupt, _StopSignal):
-            pass
-        finally:
-            if server.web_url in _SERVERS:
-                stop_server(server.web_url)
-    return server.web_url
+    return server
 
 
 class _StopSignal(Exception):
