@@ -179,7 +179,7 @@ def test_warm_start_chaining_passes_the_predecessor_payload(process_run):
             assert rec["iterations"] < first["iterations"]
         s = 1 + chain[-1].speed + 2 * chain[-1].clearance
         np.testing.assert_allclose(records[chain[-1].id]["x"], s, rtol=1e-6)
-    assert all((out / "cases" / f"{c.id}.payload.pkl").exists() for c in GRID)
+    assert all((out / "cases" / f"{c.id}.payload.npz").exists() for c in GRID)
 
 
 def test_failures_are_recorded_and_do_not_stop_the_others(tmp_path, capsys):
@@ -233,7 +233,7 @@ def test_failures_are_recorded_and_do_not_stop_the_others(tmp_path, capsys):
     assert kept == [
         "walk-rigid-v0.200-f0.000.0.json",
         "walk-soft-v0.400-f0.000.0.json",
-        "walk-soft-v0.400-f0.000.0.payload.pkl",
+        "walk-soft-v0.400-f0.000.0.payload.npz",
     ]
     old = json.loads((tmp_path / "cases" / "retried" / kept[0]).read_text())
     assert old["status"].startswith("error: RuntimeError")

@@ -25,7 +25,13 @@ from biped_opt.study.runner import (
     run_study,
     solve_case,
 )
-from biped_opt.study.sweep import PICKLE_PAYLOAD, CaseResult, PayloadIO, run_sweep
+from biped_opt.study.sweep import (
+    DATA_PAYLOAD,
+    PICKLE_PAYLOAD,
+    CaseResult,
+    PayloadIO,
+    run_sweep,
+)
 from biped_opt.study.table import CONVERGED_STATUSES, Table
 
 __all__ = [
@@ -36,6 +42,7 @@ __all__ = [
     "load_case_result",
     "run_study",
     "solve_case",
+    "DATA_PAYLOAD",
     "PICKLE_PAYLOAD",
     "Case",
     "CaseResult",

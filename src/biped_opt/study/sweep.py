@@ -64,6 +64,7 @@ from biped_opt.study.table import Table, fsync_dir, is_converged, read_record
 __all__ = [
     "CaseResult",
     "PayloadIO",
+    "DATA_PAYLOAD",
     "PICKLE_PAYLOAD",
     "run_sweep",
     "run_chain",
@@ -99,6 +100,42 @@ class CaseResult:
 SolveCase = Callable[[Case, Any], CaseResult]
 
 
+def _data_save(payload: Any, path: Path) -> None:
+    """Write a numpy array, a JSON-able value or a mapping of both to an ``.npz`` file."""
+    import numpy as np
+
+    arrays: dict[str, Any] = {}
+    if isinstance(payload, np.ndarray):
+        arrays["array"] = payload
+    elif isinstance(payload, Mapping):
+        rest = {}
+        for key, value in payload.items():
+            if isinstance(value, np.ndarray):
+                arrays[f"array:{key}"] = value
+            else:
+                rest[str(key)] = value
+        arrays["mapping"] = np.array(json.dumps(_jsonable(rest), allow_nan=False))
+    else:
+        arrays["json"] = np.array(json.dumps(_jsonable(payload), allow_nan=False))
+    with open(path, "wb") as fh:
+        np.savez(fh, allow_pickle=False, **arrays)
+
+
+def _data_load(path: Path) -> Any:
+    """Inverse of :func:`_data_save`; never unpickles (``allow_pickle=False``)."""
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as data:
+        files = {k: data[k] for k in data.files}
+    if "array" in files:
+        return files["array"]
+    if "mapping" in files:
+        out: dict[str, Any] = json.loads(str(files["mapping"]))
+        out.update({k[len("array:") :]: v for k, v in files.items() if k.startswith("array:")})
+        return out
+    return json.loads(str(files["json"]))
+
+
 def _pickle_save(payload: Any, path: Path) -> None:
     with open(path, "wb") as fh:
         pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
@@ -115,14 +152,21 @@ class PayloadIO:
 
     ``save(payload, path)`` must write a file at exactly ``path`` (which ends with ``suffix``);
     ``load(path)`` returns the payload.  Both must be picklable (module-level functions).
+    A payload file is read back when a folder is resumed, so ``load`` must be safe on files
+    written by someone else: :data:`DATA_PAYLOAD` (the default) is.
     """
 
     save: Callable[[Any, Path], None]
     load: Callable[[Path], Any]
-    suffix: str = ".pkl"
+    suffix: str = ".npz"
 
 
-#: Default: payloads pickled to ``<case id>.payload.pkl``.
+#: Default: payloads (numpy arrays, JSON-able values, or mappings of both) as
+#: ``<case id>.payload.npz``, read with ``allow_pickle=False``: loading runs no code.
+DATA_PAYLOAD = PayloadIO(_data_save, _data_load, ".npz")
+
+#: Opt-in: any picklable payload as ``<case id>.payload.pkl``.  UNSAFE for folders you did not
+#: write yourself: unpickling a file runs whatever code it holds.
 PICKLE_PAYLOAD = PayloadIO(_pickle_save, _pickle_load, ".pkl")
 
 
@@ -239,7 +283,7 @@ class ChainTask:
     cases: tuple[Case, ...]
     solve_case: SolveCase
     out_dir: str
-    payload_io: PayloadIO | None = PICKLE_PAYLOAD
+    payload_io: PayloadIO | None = DATA_PAYLOAD
     crashed: dict[str, int] = field(default_factory=dict)  # case id -> crashes so far
     parent_pid: int | None = None  # local process worker: stop when this process is gone
 
@@ -575,7 +619,7 @@ def run_sweep(
     workers: int | None = None,
     scheduler: Any = None,
     progress: bool = True,
-    payload_io: PayloadIO | None = PICKLE_PAYLOAD,
+    payload_io: PayloadIO | None = DATA_PAYLOAD,
     max_crashes: int = 2,
     mp_context: str = "spawn",
     poll_interval: float = 0.2,
@@ -595,7 +639,8 @@ def run_sweep(
         scheduler: ``None`` for local processes, or a Dask scheduler address, or a
             ``dask.distributed.Client`` (one task per chain; ``out_dir`` must be shared).
         progress: show a tqdm bar of cases done, failed and remaining.
-        payload_io: how payloads are saved and loaded (default pickle); ``None``: not saved (a
+        payload_io: how payloads are saved and loaded (default :data:`DATA_PAYLOAD`: arrays and
+            JSON, no pickle; :data:`PICKLE_PAYLOAD` is an unsafe opt-in); ``None``: not saved (a
             resumed sweep then starts the first unfinished case of a chain from the default
             guess).
         max_crashes: worker deaths on one case before it is recorded as failed.
