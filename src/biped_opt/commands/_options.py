@@ -8,6 +8,10 @@ from biped_opt.dynamics import RotorInertia
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import DEFAULT_SOLVER
 
+DEGREES = (1, 2, 3, 4, 5)
+"""Collocation degrees accepted on the command line: those the transcription is tested with
+(casadi has points up to 9, but degrees above 5 are untested and slow to solve)."""
+
 
 def add_discretisation_arguments(
     parser: argparse.ArgumentParser, backend: bool = True, max_iter: bool = True
@@ -21,7 +25,13 @@ def add_discretisation_arguments(
         metavar=("N1", "N2"),
         help="collocation intervals of the two phases (default: walk 24 8, run 6 30)",
     )
-    parser.add_argument("--degree", type=int, default=3, help="collocation degree c")
+    parser.add_argument(
+        "--degree",
+        type=int,
+        default=3,
+        choices=DEGREES,
+        help="collocation degree c (1-5: the degrees the transcription is tested with)",
+    )
     if max_iter:
         parser.add_argument(
             "--max-iter",

@@ -107,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
         result = solve_resolved(robot, request, options, solver, warm_start=warm)
     result.save(out)
     m = result.meta
-    keys = ("status", "cot", "stiffness", "switch_time", "iterations", "solve_time_s")
+    keys = ("status", "ipopt_status", "cot", "stiffness", "switch_time", "iterations")
+    keys += ("solve_time_s",)
     print(json.dumps({k: m[k] for k in keys}, indent=2))
     if "verification" in m:
         v = m["verification"]

@@ -362,6 +362,12 @@ def guess_from_solution(nlp: NLP, solution: Solution) -> np.ndarray:
     return w
 
 
+# IPOPT stops before its first iteration with these statuses and leaves iter_count unset.
+_BEFORE_FIRST_ITERATION = frozenset(
+    {"Not_Enough_Degrees_Of_Freedom", "Invalid_Problem_Definition", "Invalid_Option"}
+)
+
+
 def _solution(
     nlp: NLP,
     w: np.ndarray,
@@ -372,6 +378,8 @@ def _solution(
     iterations: int,
     timings: Timings,
 ) -> Solution:
+    if return_status in _BEFORE_FIRST_ITERATION or not 0 <= iterations < 2**31 - 1:
+        iterations = 0
     f, g = nlp.evaluate(w)
     viol = nlp.constraint_violations(w, g)
     durations = nlp.durations(w)
