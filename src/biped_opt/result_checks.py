@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from biped_opt.errors import DamagedResultError
-from biped_opt.ocp.solution import Status
+from biped_opt.ocp.solution import Status, Timings
 
 FORMAT = "biped_opt.gait/1"
 SOLUTION_FORMAT = "biped_opt.ocp.Solution/1"
@@ -89,6 +89,13 @@ def check_schema(meta: dict[str, Any], path: Path) -> None:
     for key in ("nq", "nv"):
         _count(path, meta, key, low=1)
     _count(path, meta, "na")
+    for key in ("cot", "switch_time", "solve_time_s", "max_constraint_violation"):
+        value = meta[key]
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)):
+            raise _fail(path, f"{key} is {value!r}; valid: a number or null")
+    _count(path, meta, "iterations")
+    if meta["stiffness"] is not None and not isinstance(meta["stiffness"], dict):
+        raise _fail(path, f"stiffness is {meta['stiffness']!r}; valid: null or joint -> N m/rad")
     if not isinstance(meta["solution"], dict):
         raise _fail(path, f"solution is a {type(meta['solution']).__name__}, not an object")
 
@@ -110,6 +117,7 @@ def check_phases(meta: dict[str, Any], path: Path) -> list[dict[str, Any]]:
     for key in ("parameters", "impulses", "signature"):
         if not isinstance(sol.get(key), list):
             raise _fail(path, f"solution.{key} is {sol.get(key)!r}; valid: a list")
+    _check_solution_fields(sol, path)
     t = 0.0
     for i, (ph, sp) in enumerate(zip(phases, sol_phases, strict=True)):
         if not isinstance(ph, dict) or not isinstance(sp, dict) or ph.get("name") != sp.get("name"):
@@ -132,6 +140,44 @@ def check_phases(meta: dict[str, Any], path: Path) -> list[dict[str, Any]]:
     if abs(t - T) > _TIME_TOL * max(1.0, T):
         raise _fail(path, f"half_period is {T} s but the phases last {t:.6g} s in total")
     return sol_phases
+
+
+def _is_number_or_null(value: Any) -> bool:
+    return value is None or (isinstance(value, int | float) and not isinstance(value, bool))
+
+
+def _check_solution_fields(sol: dict[str, Any], path: Path) -> None:
+    """Types of the solution block's fields (what ``Solution.from_dict`` reads)."""
+    for key in ("parameters", "impulses"):
+        if not all(isinstance(n, str) for n in sol[key]):
+            raise _fail(path, f"solution.{key} is {sol[key]!r}; valid: a list of names")
+    for entry in sol["signature"]:
+        if not (isinstance(entry, list) and len(entry) == 3 and isinstance(entry[2], int)):
+            raise _fail(path, f"solution.signature entry {entry!r}; valid: [owner, block, size]")
+    for key in ("durations", "timings", "constraint_violations"):
+        values = sol.get(key, {})
+        if not isinstance(values, dict) or not all(map(_is_number_or_null, values.values())):
+            raise _fail(path, f"solution.{key} is {values!r}; valid: names -> numbers")
+    durations = sol["durations"]
+    names = [p.get("name") if isinstance(p, dict) else None for p in sol["phases"]]
+    if not all(isinstance(n, str) for n in names):
+        raise _fail(path, f"solution.phases names {names!r}; valid: phase names")
+    if sorted(durations) != sorted(names) or None in durations.values():
+        raise _fail(path, f"solution.durations {durations!r} do not match the phases {names}")
+    timing_keys = set(Timings.__dataclass_fields__)
+    if not set(sol["timings"]) <= timing_keys:
+        raise _fail(
+            path, f"solution.timings has unknown keys {sorted(set(sol['timings']) - timing_keys)}"
+        )
+    for key in ("cost", "max_constraint_violation"):
+        if not _is_number_or_null(sol.get(key)):
+            raise _fail(path, f"solution.{key} is {sol.get(key)!r}; valid: a number or null")
+    if sol.get("status") not in [s.value for s in Status]:
+        raise _fail(path, f"solution.status is {sol.get('status')!r}; valid: a solver status")
+    if not isinstance(sol.get("iterations", 0), int) or not isinstance(
+        sol.get("return_status", ""), str
+    ):
+        raise _fail(path, "solution.iterations / return_status have the wrong types")
 
 
 def _array(path: Path, arrays: dict, key: str, ndim: int, finite: bool = True) -> np.ndarray:

@@ -51,8 +51,9 @@ class GaitResult:
 
     @property
     def cot(self) -> float:
-        """Cost of Transport of eq. (7) over the half cycle [-]."""
-        return float(self.meta["cot"])
+        """Cost of Transport of eq. (7) over the half cycle [-] (NaN when not finite)."""
+        value = self.meta["cot"]
+        return float("nan") if value is None else float(value)
 
     @property
     def half_period(self) -> float:
