@@ -365,6 +365,6 @@ def _check_mirrored_dynamics(
                 f"{where}: paired links do not have mirrored masses and inertias: the "
                 f"{what} at Pi q differs from Pi (its value at q) by {err:.3g} (relative, "
                 f"tolerance {MIRROR_DYNAMICS_TOL}); pairs used: {_pair_listing(robot)}; "
-                "valid: equal masses, centres of mass and inertias on both legs (load with "
-                "mirrored_inertia=False to accept a slightly asymmetric robot)"
+                "valid: equal masses, centres of mass and inertias on both legs (from Python, "
+                "load_robot(..., mirrored_inertia=False) accepts a slightly asymmetric robot)"
             )
