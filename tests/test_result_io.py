@@ -363,3 +363,19 @@ def test_warm_start_of_another_robot_is_refused(solved):
     with pytest.raises(ResultFileError, match="same robot"):
         check_warm_start(result.meta, load_robot("softlegs"), "w")
     check_warm_start(result.meta, solved[0], "w")
+
+
+def test_a_failed_save_leaves_the_previous_result_whole(solved, tmp_path, monkeypatch):
+    _, result, saved = solved
+    folder = _copy(saved, tmp_path)
+    before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+    def broken(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", broken)
+    with pytest.raises(OutputLocationError, match="No space left on device"):
+        replace(result, meta=dict(result.meta, speed=0.5)).save(folder)
+    after = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+    assert after == before  # no temporary file left, the old pair untouched
+    assert GaitResult.load(folder).meta["speed"] == result.meta["speed"]
