@@ -362,7 +362,23 @@ def test_warm_start_of_another_robot_is_refused(solved):
     _, result, _ = solved
     with pytest.raises(ResultFileError, match="same robot"):
         check_warm_start(result.meta, load_robot("softlegs"), "w")
-    check_warm_start(result.meta, solved[0], "w")
+    check_warm_start(result.meta, solved[0], "w", "rigid")
+    with pytest.raises(ResultFileError, match="a rigid result cannot seed a soft solve"):
+        check_warm_start(result.meta, solved[0], "w", "soft")
+
+
+def test_play_checks_its_options_before_loading(solved, tmp_path, capsys):
+    _, _, saved = solved
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for html, words in ((tmp_path, "it is a folder"), (afile / "x.html", "not an existing")):
+        assert main(["play", str(saved), "--html", str(html)]) == 2
+        assert words in capsys.readouterr().err
+    for bad in ("0", "100000", "two"):
+        with pytest.raises(SystemExit) as exit_info:
+            main(["play", str(saved), "--half-cycles", bad])
+        assert exit_info.value.code == 2
+        assert "--half-cycles" in capsys.readouterr().err
 
 
 def test_a_failed_save_leaves_the_previous_result_whole(solved, tmp_path, monkeypatch):

@@ -137,8 +137,11 @@ def _load_legacy(meta: dict[str, Any]) -> Robot:
     )
 
 
-def check_warm_start(meta: dict[str, Any], robot: Robot, where: str) -> None:
-    """A warm-start result must have been solved for a robot of the same state layout."""
+def check_warm_start(
+    meta: dict[str, Any], robot: Robot, where: str, actuation: str | None = None
+) -> None:
+    """A warm-start result must come from a robot of the same state layout (and, when
+    ``actuation`` is given, the same actuation: rigid and soft states differ)."""
     same = (
         int(meta["nq"]) == robot.nq
         and int(meta["nv"]) == robot.nv
@@ -151,4 +154,10 @@ def check_warm_start(meta: dict[str, Any], robot: Robot, where: str) -> None:
             f"actuated {meta.get('actuated_joints')}), but this robot {robot.name!r} has "
             f"nq={robot.nq}, actuated {list(robot.actuated_joints)}; give a result of the same "
             "robot"
+        )
+    if actuation is not None and meta["actuation"] != actuation:
+        raise ResultFileError(
+            f"warm start {where}: a {meta['actuation']} result cannot seed a {actuation} solve "
+            f"(their states differ); give a {actuation} result, or none (a soft solve is then "
+            "seeded by the rigid gait of the same stride)"
         )

@@ -31,8 +31,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``biped-opt play``."""
     parser.add_argument("result", type=Path, metavar="DIR", help="result folder")
     parser.add_argument("--html", type=Path, default=None, metavar="FILE")
-    parser.add_argument("--half-cycles", type=int, default=6, help="half cycles to show")
+    parser.add_argument(
+        "--half-cycles",
+        type=_half_cycles,
+        default=6,
+        help=f"half cycles to show (1-{MAX_HALF_CYCLES})",
+    )
     parser.add_argument("--no-browser", action="store_true", help="serve without opening")
+
+
+MAX_HALF_CYCLES = 200
+"""Longest playback accepted on the command line (each half cycle adds frames to the page)."""
+
+
+def _half_cycles(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= MAX_HALF_CYCLES:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer from 1 to {MAX_HALF_CYCLES}")
+    return value
 
 
 def _announce(url: str) -> None:
@@ -44,7 +63,10 @@ def run(args: argparse.Namespace) -> int:
     from biped_opt.result_robot import RobotChangedWarning, load_result_robot
     from biped_opt.results import GaitResult
     from biped_opt.viz import serve, write_html
+    from biped_opt.viz.playback import check_html_path
 
+    if args.html:
+        check_html_path(args.html)  # before any loading
     result = GaitResult.load(args.result)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RobotChangedWarning)

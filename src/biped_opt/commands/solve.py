@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     )
     warm = GaitResult.load(args.warm_start) if args.warm_start else None
     if warm is not None:
-        check_warm_start(warm.meta, robot, str(args.warm_start))
+        check_warm_start(warm.meta, robot, str(args.warm_start), args.actuation)
     request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
     print(
         f"solving {args.gait} ({args.actuation}) of {robot.name} at {args.speed} m/s, "

@@ -433,13 +433,26 @@ def write_html(
         fps=fps,
         robot_visible=robot_visible,
     )
-    out = Path(path)
-    if out.parent and not out.parent.exists():
-        raise VisualizationError(f"cannot write {out}: folder {out.parent} does not exist")
+    out = check_html_path(path)
     title = f"biped_opt - {getattr(robot, 'name', 'robot')}"
     tmp = out.with_name(out.name + ".part")
-    tmp.write_text(_static_html(window, title), encoding="utf-8")
-    os.replace(tmp, out)
+    try:
+        tmp.write_text(_static_html(window, title), encoding="utf-8")
+        os.replace(tmp, out)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from None
+    return out
+
+
+def check_html_path(path: str | Path) -> Path:
+    """``path`` as the target of a standalone HTML file: not a folder, in an existing folder."""
+    out = Path(path)
+    if out.is_dir():
+        raise VisualizationError(f"cannot write {out}: it is a folder; give a file name (.html)")
+    if not out.parent.is_dir():
+        raise VisualizationError(f"cannot write {out}: {out.parent} is not an existing folder")
     return out
 
 
