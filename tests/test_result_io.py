@@ -356,6 +356,8 @@ def test_study_case_result_plays(solved, tmp_path):
     folder = out / "results" / case.id
     assert main(["play", str(folder), "--html", str(tmp_path / "case.html")]) == 0
     assert read_result_files(folder)[0]["case_id"] == case.id
+    with pytest.raises(ResultFileError, match="is a study folder.*give one of its case results"):
+        GaitResult.load(out)
 
 
 def test_warm_start_of_another_robot_is_refused(solved):

@@ -94,7 +94,7 @@ def _server_pids_alive(pid: int) -> bool:
     return state != "Z"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGKILL])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGKILL])
 def test_url_printed_while_serving_and_server_stops_with_the_viewer(result_dir, sig):
     proc, port = _start_viewer(result_dir)
     try:

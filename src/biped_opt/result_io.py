@@ -243,6 +243,12 @@ def read_result_files(folder: str | Path) -> tuple[dict[str, Any], dict[str, np.
 
     folder = result_folder(folder)
     jpath, npath = folder / RESULT_JSON, folder / RESULT_NPZ
+    cases = sorted(p.name for p in (folder / "results").glob("*") if (p / RESULT_JSON).is_file())
+    if not jpath.exists() and cases:
+        raise ResultFileError(
+            f"{folder} is a study folder, not a result folder; give one of its case results, "
+            f"e.g. {folder / 'results' / cases[0]} ({len(cases)} cases in {folder / 'results'})"
+        )
     for p in (jpath, npath):
         if not p.is_file():
             raise ResultFileError(
