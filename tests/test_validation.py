@@ -200,3 +200,18 @@ def test_talos_feet_and_pairs_are_checked():
     robot = load_robot("talos")
     assert [f.frame for f in robot.feet] == ["left_sole_link", "right_sole_link"]
     assert ("leg_left_4_joint", "leg_right_4_joint") in robot.symmetry.joint_pairs
+
+
+def test_extension_numbers_are_checked_too(tmp_path):
+    from biped_opt.model.resources import builtin_urdf
+
+    text = builtin_urdf("softlegs").read_text()
+    old = '<biped_opt:actuator joint="left_hip" torque_limit="6" motor_inertia="0.0233"'
+    assert old in text
+    path = tmp_path / "softlegs.urdf"
+    path.write_text(text.replace(old, old.replace('"0.0233"', '"nan"')))
+    with pytest.raises(InvalidNumberError, match=r"actuator 'left_hip' has motor_inertia='nan'"):
+        load_robot(path)
+    path.write_text(text.replace(old, old.replace('torque_limit="6"', 'torque_limit="7"')))
+    with pytest.raises(MirrorError, match=r"'left_hip', 'right_hip'.*torque_limit 7.0 and 6.0"):
+        load_robot(path)

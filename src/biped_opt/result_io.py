@@ -132,27 +132,18 @@ def write_result_files(
     arrays = dict(arrays, **{ID_KEY: np.array(result_id)})
     text = json.dumps(jsonable(meta), indent=2, allow_nan=False).encode()
     mode = 0o666 & ~current_umask()
+    writers: list[tuple[str, Callable[[Any], None]]] = []
+    if urdf_copy is not None and urdf_copy.is_file():
+        data = urdf_copy.read_bytes()
+        writers.append((ROBOT_COPY, lambda f: f.write(data)))
+    writers.append((RESULT_NPZ, lambda f: np.savez_compressed(f, **arrays)))
+    writers.append((RESULT_JSON, lambda f: f.write(text)))  # last: it commits the result
     staged: list[tuple[Path, Path]] = []
     try:
         with _folder_lock(folder):
-            if urdf_copy is not None and urdf_copy.is_file():
-                data = urdf_copy.read_bytes()
-                staged.append(
-                    (
-                        _staged(folder, ROBOT_COPY, lambda f: f.write(data), mode),
-                        folder / ROBOT_COPY,
-                    )
-                )
-            staged.append(
-                (
-                    _staged(folder, RESULT_NPZ, lambda f: np.savez_compressed(f, **arrays), mode),
-                    folder / RESULT_NPZ,
-                )
-            )
-            staged.append(
-                (_staged(folder, RESULT_JSON, lambda f: f.write(text), mode), folder / RESULT_JSON)
-            )
-            for tmp, final in staged:  # the json last: it commits the result
+            for name, write in writers:
+                staged.append((_staged(folder, name, write, mode), folder / name))
+            for tmp, final in staged:
                 os.replace(tmp, final)
             staged.clear()
     except OSError as exc:

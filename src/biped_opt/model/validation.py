@@ -81,9 +81,13 @@ def _scalar(where: str, label: str, text: str) -> float:
     return values[0]
 
 
+def _tag(elem: ET.Element) -> str:
+    return elem.tag.rsplit("}", 1)[-1]
+
+
 def _element_label(owner: ET.Element, elem: ET.Element) -> str:
-    label = f"{owner.tag} {owner.get('name', owner.get('joint', ''))!r}"
-    return label if elem is owner else f"{label} <{elem.tag}>"
+    label = f"{_tag(owner)} {owner.get('name', owner.get('joint', ''))!r}"
+    return label if elem is owner else f"{label} <{_tag(elem)}>"
 
 
 def check_numbers(desc: UrdfDescription) -> None:
@@ -92,7 +96,7 @@ def check_numbers(desc: UrdfDescription) -> None:
         if not isinstance(owner.tag, str) or owner.tag in _SKIPPED:
             continue
         for elem in owner.iter():
-            if not isinstance(elem.tag, str) or elem.tag.rsplit("}", 1)[-1] in _SKIPPED:
+            if not isinstance(elem.tag, str) or _tag(elem) in _SKIPPED:
                 continue
             for attr, text in elem.attrib.items():
                 if attr not in NUMERIC_ATTRIBUTES or (elem.tag == "mesh" and attr != "scale"):
@@ -105,9 +109,9 @@ def check_numbers(desc: UrdfDescription) -> None:
                     )
 
 
-def _inertia_matrix(inertia: ET.Element) -> np.ndarray:
+def _inertia_matrix(where: str, link: str, inertia: ET.Element) -> np.ndarray:
     get = {
-        k: _scalar("", f"<inertia {k}>", inertia.get(k, "0"))
+        k: _scalar(where, f"link {link!r} <inertia {k}>", inertia.get(k, "0"))
         for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     }
     return np.array(
@@ -134,7 +138,7 @@ def check_link_inertial(where: str, link: str, inertial: ET.Element) -> None:
         )
     mass = _scalar(where, f"link {link!r} <mass value>", mass_el.get("value", ""))
     inertia_el = inertial.find("inertia")
-    I = _inertia_matrix(inertia_el) if inertia_el is not None else np.zeros((3, 3))
+    I = _inertia_matrix(where, link, inertia_el) if inertia_el is not None else np.zeros((3, 3))
     if mass < 0:
         raise InertialError(f"{where}: link {link!r} has mass {mass} kg; valid: a mass >= 0 kg")
     eig = np.linalg.eigvalsh(I)
