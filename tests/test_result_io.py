@@ -397,3 +397,29 @@ def test_a_failed_save_leaves_the_previous_result_whole(solved, tmp_path, monkey
     after = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
     assert after == before  # no temporary file left, the old pair untouched
     assert GaitResult.load(folder).meta["speed"] == result.meta["speed"]
+
+
+def test_a_solve_whose_folder_breaks_during_the_solve_is_rescued(tmp_path, monkeypatch, capsys):
+    """The folder passes the early check but cannot be written at the end (here: replaced by
+    a file during the solve): the result goes to a temporary folder, named in the error."""
+    out = tmp_path / "out"
+    real_save = GaitResult.save
+
+    def save_after_breaking(self, folder):
+        if Path(folder) == out:
+            shutil.rmtree(out)
+            out.write_text("now a file")
+        return real_save(self, folder)
+
+    monkeypatch.setattr(GaitResult, "save", save_after_breaking)
+    code = main(
+        ["solve", "--robot", str(POINTFOOT), *ROBOT_OPTIONS, "--actuation", "rigid"]
+        + ["--intervals", "6", "3", "--no-verify", "--out", str(out)]
+    )
+    err = capsys.readouterr().err
+    assert code == 2
+    rescued = Path(err.split("the result was saved to ")[1].split(" instead")[0])
+    try:
+        assert GaitResult.load(rescued).success
+    finally:
+        shutil.rmtree(rescued)

@@ -157,6 +157,16 @@ def write_result_files(
     return folder
 
 
+def save_or_rescue(save: Callable[[Path], Path], folder: str | Path) -> Path:
+    """``save(folder)``; if that fails, ``save`` into a fresh temporary folder and raise an
+    OutputLocationError naming both, so that a finished solve is never lost."""
+    try:
+        return save(Path(folder))
+    except OutputLocationError as exc:
+        rescue = save(Path(tempfile.mkdtemp(prefix="biped-opt-result-")))
+        raise OutputLocationError(f"{exc}; the result was saved to {rescue} instead") from None
+
+
 def jsonable(obj: Any) -> Any:
     """``obj`` with numpy values converted and non-finite floats as None (JSON null)."""
     if isinstance(obj, dict):

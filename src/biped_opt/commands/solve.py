@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     """Solve, save, print a summary; exit 0 when converged."""
     from dataclasses import replace
 
-    from biped_opt.result_io import check_output_folder
+    from biped_opt.result_io import check_output_folder, save_or_rescue
     from biped_opt.result_robot import check_warm_start
     from biped_opt.results import GaitResult
 
@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         result = solve_resolved(robot, request, options, solver, warm_start=warm)
-    result.save(out)
+    save_or_rescue(result.save, out)
     m = result.meta
     keys = ("status", "ipopt_status", "cot", "stiffness", "switch_time", "iterations")
     keys += ("solve_time_s",)
