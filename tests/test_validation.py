@@ -215,3 +215,26 @@ def test_extension_numbers_are_checked_too(tmp_path):
     path.write_text(text.replace(old, old.replace('torque_limit="6"', 'torque_limit="7"')))
     with pytest.raises(MirrorError, match=r"'left_hip', 'right_hip'.*torque_limit 7.0 and 6.0"):
         load_robot(path)
+
+
+def test_pairs_with_opposite_axes_and_mirrored_limits_are_valid(tmp_path):
+    """knee_b's frame turned by pi about x (its axis is -y in the world, the shank and foot
+    placed accordingly) with limits [-2.2, 0] mirrors knee_a (+y, [0, 2.2]): sign -1."""
+    text = POINTFOOT.read_text()
+    cut = text.index('<link name="shank_b">')
+    head, tail = text[:cut], text[cut:]
+    tail = tail.replace('<origin xyz="0 0 -0.1" rpy="0 0 0"/>', '<origin xyz="0 0 0.1"/>')
+    tail = tail.replace(
+        '<origin xyz="0 0 -0.2" rpy="0 0 0"/>',
+        '<origin xyz="0 0 -0.2" rpy="3.141592653589793 0 0"/>',
+        1,
+    )
+    tail = tail.replace('<origin xyz="0 0 -0.2" rpy="0 0 0"/>', '<origin xyz="0 0 0.2"/>', 1)
+    flipped = tail.replace('lower="0" upper="2.2"', 'lower="-2.2" upper="0"', 1)
+    path = tmp_path / "robot.urdf"
+    path.write_text(head + flipped)
+    robot = load_robot(path, feet=FEET, joint_pairs=PAIRS)
+    assert robot.symmetry.signs == (1, -1)
+    path.write_text(head + tail)  # opposite axis, same (not mirrored) limits
+    with pytest.raises(MirrorError, match="knee_a.*knee_b.*position limits"):
+        load_robot(path, feet=FEET, joint_pairs=PAIRS)
