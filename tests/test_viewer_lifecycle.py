@@ -19,6 +19,9 @@ from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import GaitRequest, solve_gait
 
 POINTFOOT = Path(__file__).parent / "data" / "pointfoot_biped.urdf"
+pytestmark = pytest.mark.skipif(
+    not Path("/proc/self/stat").exists(), reason="finds the server processes through /proc"
+)
 
 
 @pytest.fixture(scope="module")
