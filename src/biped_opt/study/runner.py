@@ -184,7 +184,9 @@ def case_record(meta: Mapping[str, Any]) -> dict[str, Any]:
     ``{mean, min, max}`` of the stance leg's K_zz [N/m] (eq. (15); None when rigid),
     ``iterations``, ``solve_time_s`` [s] (IPOPT), ``switch_time`` t_s [s],
     ``max_constraint_violation`` and, from the verification (None when it did not run),
-    ``resim_drift_local`` [mixed state units] and ``fine_defect_max``.
+    ``resim_drift_local`` [mixed state units] and ``fine_defect_max``; for a refined solve
+    (:func:`~biped_opt.gaits.refine.solve_resolved`) ``resolved``, the final ``mesh``
+    (intervals, degree) and ``refinement_rounds``.
     """
     record = {k: meta.get(k) for k in _RECORD_KEYS}
     kzz = meta.get("kzz")
@@ -197,6 +199,11 @@ def case_record(meta: Mapping[str, Any]) -> dict[str, Any]:
     if isinstance(meta.get("homotopy"), Mapping):
         record["homotopy"] = dict(meta["homotopy"])
     record["solver_wall_time_s"] = meta.get("wall_time_s")
+    rounds = meta.get("mesh_refinement")
+    if isinstance(rounds, list) and rounds:
+        record["resolved"] = meta.get("resolved")
+        record["mesh"] = {"intervals": rounds[-1]["intervals"], "degree": rounds[-1]["degree"]}
+        record["refinement_rounds"] = len(rounds) - 1
     return record
 
 
