@@ -12,7 +12,22 @@ whose CoT is finite count.  Curves are piecewise linear in the speed between the
 - :func:`walk_saving`, :func:`max_walk_saving`: saving of soft over rigid walking,
   1 - CoT_soft / CoT_rigid.
 - :func:`converged_speeds`: the speeds at which a (gait, actuation) has a converged case.
+- :func:`relaxation_violations`: the cases that break the relaxation property of the clearance
+  (a stricter f_h cannot be cheaper), and :func:`repair_relaxation`, the table with none.
 - :func:`summarize`: all of the above as the numbers of ``study.json``.
+
+The relaxation property
+    The clearance constraint asks the swing foot to stay at least f_h above the ground, so a
+    gait feasible at a clearance is feasible at every lower (looser) one: at a given (gait,
+    actuation, speed) the optimal CoT cannot decrease as f_h increases.  A converged CoT at a
+    stricter f_h below the CoT at a looser one is a local optimum of the looser case (or a
+    result of the stricter case that is not feasible), not the global optimum.  The repair
+    replaces each converged CoT by the lowest converged CoT at the same or a stricter clearance
+    (the stricter gait is a feasible point of the looser problem, so this is an upper bound on
+    the looser optimum that the solve missed); the repaired table is non-decreasing in f_h.
+    The best CoT over f_h at a speed is the same in both tables, so the transition speeds and
+    savings below do not change; the per-clearance curves (Fig. 5) and the choice of the best
+    clearance do.
 """
 
 from __future__ import annotations
@@ -310,6 +325,99 @@ def converged_speeds(
     )
 
 
+RELAXATION_TOLERANCE = 0.01
+"""A stricter clearance may be cheaper than a looser one by at most this (relative) [-]."""
+
+
+def _by_clearance(rows: Iterable[Mapping[str, Any]]) -> dict[tuple, list[Mapping[str, Any]]]:
+    """Usable rows grouped by (gait, actuation, speed), each group by increasing clearance."""
+    groups: dict[tuple, list[Mapping[str, Any]]] = {}
+    for row in rows:
+        if _usable(row):
+            key = (row["gait"], row["actuation"], float(row["speed"]))
+            groups.setdefault(key, []).append(row)
+    return {k: sorted(g, key=lambda r: float(r["clearance"])) for k, g in sorted(groups.items())}
+
+
+def relaxation_violations(
+    table: TableLike, tolerance: float = RELAXATION_TOLERANCE, robot: str | None = None
+) -> list[dict[str, Any]]:
+    """Every pair of converged cases that breaks the relaxation property of the clearance.
+
+    At each (gait, actuation, speed), for every looser clearance f_a < stricter f_b (both
+    converged, finite CoT), a violation is ``cot_b < (1 - tolerance) * cot_a``: the stricter
+    case is cheaper by more than ``tolerance``.
+
+    Returns:
+        ``[{"gait", "actuation", "speed" [m/s], "loose_clearance", "strict_clearance" [m],
+        "loose_cot", "strict_cot" [-], "gap" [-] = (loose_cot - strict_cot) / loose_cot,
+        "loose_case", "strict_case"}, ...]`` by gait, actuation, speed, clearances.
+
+    Raises:
+        ProblemDefinitionError: ``tolerance`` not in [0, 1).
+    """
+    if not (isinstance(tolerance, (int, float)) and 0.0 <= tolerance < 1.0):
+        raise ProblemDefinitionError(f"tolerance must be in [0, 1), got {tolerance!r}")
+    out = []
+    for (gait, actuation, speed), group in _by_clearance(_as_rows(table, robot)).items():
+        for i, loose in enumerate(group):
+            for strict in group[i + 1 :]:
+                a, b = float(loose["cot"]), float(strict["cot"])
+                if b < (1.0 - tolerance) * a:
+                    out.append(
+                        {
+                            "gait": gait,
+                            "actuation": actuation,
+                            "speed": speed,
+                            "loose_clearance": float(loose["clearance"]),
+                            "strict_clearance": float(strict["clearance"]),
+                            "loose_cot": a,
+                            "strict_cot": b,
+                            "gap": (a - b) / a,
+                            "loose_case": loose.get("case_id"),
+                            "strict_case": strict.get("case_id"),
+                        }
+                    )
+    return out
+
+
+def repair_relaxation(
+    table: TableLike, robot: str | None = None
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The table with no relaxation violation, and the values it changed.
+
+    Each converged CoT at (gait, actuation, speed, f_h) becomes the lowest converged CoT at the
+    same (gait, actuation, speed) and a clearance >= f_h (see the module docstring); other rows
+    are unchanged.  A changed row keeps its solved value as ``cot_solved`` and names the case
+    whose CoT it took in ``cot_from_case``.
+
+    Returns:
+        (rows, changes): the repaired rows (copies), and ``[{"case_id", "cot_solved",
+        "cot" [-], "from_case", "from_clearance" [m]}, ...]``.
+    """
+    rows = [dict(r) for r in _as_rows(table, robot)]
+    changes = []
+    for group in _by_clearance(rows).values():
+        best: Mapping[str, Any] | None = None
+        for row in reversed(group):  # strictest first
+            if best is None or float(row["cot"]) <= float(best["cot"]):
+                best = row
+                continue
+            changes.append(
+                {
+                    "case_id": row.get("case_id"),
+                    "cot_solved": float(row["cot"]),
+                    "cot": float(best["cot"]),
+                    "from_case": best.get("case_id"),
+                    "from_clearance": float(best["clearance"]),
+                }
+            )
+            row.update(cot_solved=row["cot"], cot=float(best["cot"]))
+            row["cot_from_case"] = best.get("case_id")
+    changes.sort(key=lambda c: str(c["case_id"]))
+    return rows, changes
+
+
 def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
     """The headline numbers of a study (keys of ``study.json``, without the wall time).
 
@@ -317,9 +425,16 @@ def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
     ``v_rs_last`` (last crossing) [m/s] or None, ``soft_cheaper_at_lowest_speed``;
     ``max_walk_saving`` [-] (0-1)
     and ``max_walk_saving_speed`` [m/s] or None; ``walk_saving`` as [[speed, saving], ...];
-    ``rigid_run_speeds``, ``soft_run_speeds`` [m/s]; ``cases``, ``converged`` (counts).
+    ``rigid_run_speeds``, ``soft_run_speeds`` [m/s]; ``cases``, ``converged`` (counts);
+    ``relaxation_violations`` (:func:`relaxation_violations` of the table, tolerance
+    ``relaxation_tolerance``) and ``relaxation_repaired`` (the values changed by
+    :func:`repair_relaxation`).
+
+    The headline numbers are computed from the repaired table, which has no violation (their
+    best-over-f_h values equal the raw table's; see the module docstring).
     """
-    rows = _as_rows(table, robot)
+    raw = _as_rows(table, robot)
+    rows, changes = repair_relaxation(raw)
     saving, saving_speed = max_walk_saving(rows)
     return {
         "v_wr_rigid": walk_to_run_speed(rows, "rigid"),
@@ -334,4 +449,7 @@ def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
         "soft_run_speeds": converged_speeds(rows, "run", "soft"),
         "cases": len(rows),
         "converged": sum(1 for r in rows if is_converged(r.get("status"))),
+        "relaxation_tolerance": RELAXATION_TOLERANCE,
+        "relaxation_violations": relaxation_violations(raw),
+        "relaxation_repaired": changes,
     }
