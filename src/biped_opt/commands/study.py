@@ -29,6 +29,15 @@ Outputs in DIR:
   REPORT.md          our numbers beside the paper's, convergence, differences explained
   results/<case id>/ each solved gait (result.json + result.npz; `biped-opt play` reads it)
 
+Multi-start (--multistart [--rounds N]): after the sweep, every case is solved again from
+several starts: cold, warm from both speed neighbours and warm from the next looser and stricter
+clearance; each keeps its cheapest verified optimum (converged, re-simulation drift within the
+limit), and its record lists every start (origin, status, CoT, verified, gain over the chain).
+Passes repeat, at most N times (default 2), until one improves no case.  Resumable like the
+sweep: on a finished folder it polishes only (tried starts are not solved again).  study.json
+and REPORT.md list the relaxation violations (a stricter f_h cheaper than a looser one by more
+than 1 %) before and after.
+
 The exit status is 0 when the study ran (whatever the cases' statuses), 130 on Ctrl-C.
 
 examples:
@@ -90,7 +99,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="solve the folder's failed cases again (old records kept in DIR/cases/retried/)",
     )
+    parser.add_argument(
+        "--multistart",
+        action="store_true",
+        help="after the sweep, re-solve each case from cold and neighbour starts; keep the best",
+    )
+    parser.add_argument(
+        "--rounds",
+        type=_positive_int,
+        default=2,
+        metavar="N",
+        help="at most N multi-start passes (default 2; stops when a pass improves nothing)",
+    )
     add_robot_arguments(parser, positional=False)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
 
 
 def _cases(args: argparse.Namespace):
@@ -155,6 +186,8 @@ def run(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             progress=not args.no_progress,
             retry_failed=args.retry_failed,
+            multistart=args.multistart,
+            rounds=args.rounds,
         )
     except KeyboardInterrupt:
         kept = len(finished_cases(args.out, cases))
@@ -178,6 +211,18 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"rigid running converged at: {study['rigid_run_speeds']} m/s")
     print(f"soft running converged at:  {study['soft_run_speeds']} m/s")
+    ms = study.get("multistart")
+    if ms is not None:
+        gain = ms["max_gain"]
+        print(
+            f"multi-start: {len(ms['improved_cases'])} case(s) improved"
+            + (f" (max {100 * gain:.1f} %)" if gain is not None else "")
+            + f", {len(ms['rescued_cases'])} rescued"
+        )
+    print(
+        f"relaxation violations (stricter f_h cheaper by > 1 %): "
+        f"{len(study['relaxation_violations'])}"
+    )
     print(f"wall time {study['wall_time_s']:.1f} s")
     print(f"report: {study['report']}")
     return 0

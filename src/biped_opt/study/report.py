@@ -428,6 +428,64 @@ crossing speeds:
 """
 
 
+def _violation_lines(violations: Sequence[Mapping[str, Any]]) -> list[str]:
+    if not violations:
+        return ["None."]
+    lines = [
+        "| gait | actuation | speed [m/s] | f_h loose -> strict [m] | CoT loose | CoT strict "
+        "| gap |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for v in violations:
+        lines.append(
+            f"| {v['gait']} | {v['actuation']} | {v['speed']:g} | {v['loose_clearance']:g} -> "
+            f"{v['strict_clearance']:g} | {v['loose_cot']:.4g} | {v['strict_cot']:.4g} | "
+            f"{_pct(v['gap'])} |"
+        )
+    return lines
+
+
+def _multistart_lines(study: Mapping[str, Any]) -> list[str]:
+    """The report section on the multi-start pass and the relaxation property of f_h."""
+    ms = study.get("multistart")
+    tol = study.get("relaxation_tolerance", 0.01)
+    lines = ["", "## Multi-start and the relaxation check", ""]
+    lines.append(
+        "A looser clearance f_h is a relaxation of a stricter one, so at each gait, actuation "
+        f"and speed the CoT cannot decrease with f_h; a stricter case cheaper by more than "
+        f"{_pct(tol)} shows that the looser case found a local optimum only."
+    )
+    lines.append("")
+    if ms is None:
+        lines.append("The multi-start pass was not run (`biped-opt study --multistart`).")
+    else:
+        gains = (
+            ""
+            if ms.get("max_gain") is None
+            else (f", by up to {_pct(ms['max_gain'])} (median {_pct(ms['median_gain'])})")
+        )
+        lines.append(
+            f"Each case was solved again from cold and neighbour starts ({ms['starts_solved']} "
+            f"starts over {ms['polished_cases']} cases); {len(ms['improved_cases'])} cases "
+            f"improved{gains} and {len(ms['rescued_cases'])} without a verified chain result "
+            "gained one.  Every case record lists its starts."
+        )
+        lines += ["", "Violations of the continuation sweep's table:", ""]
+        lines += _violation_lines(ms.get("violations_before") or [])
+    after = "after the multi-start pass" if ms is not None else "of this table"
+    lines += ["", f"Violations {after}:", ""]
+    lines += _violation_lines(study.get("relaxation_violations") or [])
+    repaired = study.get("relaxation_repaired") or []
+    lines += [
+        "",
+        f"The headline numbers use the table with each CoT replaced by the lowest one at the "
+        f"same or a stricter f_h (a stricter gait is feasible at a looser clearance): "
+        f"{len(repaired)} values changed; the best CoT over f_h, and so the transition speeds "
+        "and savings, are the same in both tables.",
+    ]
+    return lines
+
+
 def write_report(
     out_dir: str | Path,
     study: Mapping[str, Any],
@@ -494,6 +552,8 @@ def write_report(
         lines += ["", "Saving of soft over rigid walking (best over f_h):", ""]
         lines += ["| speed [m/s] | saving |", "| --- | --- |"]
         lines += [f"| {v:g} | {_pct(s)} |" for v, s in saving]
+
+    lines += _multistart_lines(study)
 
     lines += [
         "",

@@ -174,6 +174,8 @@ _VERIFY_KEYS = (
     "fine_defect_max",
     "resim_drift_halfcycle",
     "resim_halfcycle_completed",
+    "loop_gap",
+    "loops_closed",
 )
 
 
@@ -325,6 +327,20 @@ def _finite(x: Any) -> float | None:
     return float(x) if isinstance(x, (int, float)) and math.isfinite(x) else None
 
 
+def _multistart_numbers(
+    records: Mapping[str, Mapping[str, Any]], this_run: Mapping[str, Any] | None
+) -> dict[str, Any]:
+    """``{"multistart": ...}`` when a case has been polished (or the pass ran), else ``{}``."""
+    from biped_opt.study.multistart import multistart_summary
+
+    if this_run is None and not any(isinstance(r.get("starts"), list) for r in records.values()):
+        return {}
+    numbers = multistart_summary(records)
+    if this_run is not None:
+        numbers["this_run"] = dict(this_run)
+    return {"multistart": numbers}
+
+
 def run_study(
     out_dir: str | os.PathLike,
     cases: Iterable[Case],
@@ -333,6 +349,8 @@ def run_study(
     scheduler: Any = None,
     progress: bool = True,
     retry_failed: bool = False,
+    multistart: bool = False,
+    rounds: int = 2,
 ) -> dict[str, Any]:
     """Solve (or resume) a study and write its table, numbers, figures and report.
 
@@ -347,6 +365,10 @@ def run_study(
         progress: show a progress bar.
         retry_failed: solve the failed cases of the folder again (their old records are kept
             in ``cases/retried/``).
+        multistart: after the sweep, polish every case from several starts and keep its best
+            verified optimum (:func:`biped_opt.study.multistart.run_multistart`, on ``workers``
+            local processes also when ``scheduler`` is given; resumable).
+        rounds: at most this many multi-start passes (stops after one that improves nothing).
 
     Returns:
         The content of ``study.json``: the numbers of :func:`biped_opt.study.analysis.summarize`
@@ -355,7 +377,10 @@ def run_study(
         ``cases``, ``converged``), ``wall_time_s`` (this run) [s], ``case_wall_time_sum_s`` (sum
         of the cases' solve wall times, over all runs) [s], ``solved_this_run``,
         ``inconsistent_cases`` (converged but ``resim_drift_local`` > :data:`DRIFT_LIMIT`),
-        ``figures`` (produced files or the reason each was skipped) and ``settings``.
+        ``figures`` (produced files or the reason each was skipped) and ``settings``;
+        ``relaxation_violations`` and ``relaxation_repaired`` (see ``summarize``), and
+        ``multistart`` (:func:`~biped_opt.study.multistart.multistart_summary`, with
+        ``this_run`` when the pass ran) when any case has been polished.
 
     Raises:
         ProblemDefinitionError: no cases, cases of several robots, or a folder started with
@@ -389,8 +414,17 @@ def run_study(
         payload_io=GAIT_PAYLOAD,
         retry_failed=retry_failed,
     )
+    ms_run = None
+    if multistart:
+        from biped_opt.study.multistart import run_multistart
+
+        ms_run = run_multistart(
+            cases, CaseSolver(settings), out, rounds=rounds, workers=workers, progress=progress
+        )
+        table = Table.from_case_files(out, cases)
     records = _records(out, cases)
     study = summarize(table)
+    study.update(_multistart_numbers(records, ms_run))
     study["solved_this_run"] = len(cases) - before
     study["case_wall_time_sum_s"] = sum(
         _finite(r.get("wall_time_s")) or 0.0 for r in records.values()
