@@ -21,7 +21,8 @@ Records
     The case record ``cases/<case id>.json`` gains ``starts``: one entry per start tried, the
     chain first, each with ``origin``, ``source`` (neighbour case id or None), ``status``,
     ``cot`` [-], ``verified``, ``improved_by`` (relative CoT gain over the chain's result, None
-    when the chain's result is not verified), ``solve_time_s`` [s] and ``round``; and
+    when the chain's result is not verified), ``resim_drift_local``, ``solve_time_s`` [s] and
+    ``round``; and
     ``best_start`` (index into ``starts``).  When a start wins, the record's solver fields
     (``status``, ``cot``, ``stiffness``, ``kzz``, verification, ...) become the winner's, the
     chain's original fields are kept under ``chain_record``, ``warm_start_from`` names the
@@ -76,8 +77,8 @@ from pathlib import Path
 from typing import Any
 
 from biped_opt.errors import ProblemDefinitionError, SolverError
-from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.study.grid import Case
+from biped_opt.study.runner import DRIFT_LIMIT
 from biped_opt.study.sweep import CaseResult, case_path
 from biped_opt.study.table import Table, atomic_write_bytes, fsync_dir, is_converged, read_record
 
@@ -92,8 +93,6 @@ __all__ = [
     "run_multistart",
 ]
 
-#: Verified results have a local re-simulation drift at most this [mixed state units].
-DRIFT_LIMIT = CONSISTENT_DRIFT
 #: A start interrupted this many times is recorded as an error instead of being solved again.
 MAX_INTERRUPTIONS = 2
 RESULTS_DIR = "results"
@@ -171,6 +170,7 @@ def _chain_entry(record: Mapping[str, Any]) -> dict[str, Any]:
         "cot": _finite(record.get("cot")),
         "verified": is_verified(record),
         "improved_by": 0.0 if is_verified(record) else None,
+        "resim_drift_local": _finite(record.get("resim_drift_local")),
         "solve_time_s": _finite(record.get("solve_time_s")),
         "start_wall_time_s": _finite(record.get("wall_time_s")),
         "round": 0,
@@ -401,6 +401,13 @@ def _run_start(task: CaseTask, record: dict[str, Any], origin: str, neighbour) -
     key, folder, _ = _source(task, neighbour)
     if key is None:
         return record, False
+    chain = record["starts"][0]
+    if key == (f"{chain['source']}:{CHAIN}" if chain.get("source") else COLD):
+        # The chain's own start (the same solve, deterministic): the chain entry stands for it.
+        if chain.get("covers") != origin:
+            chain["covers"] = origin
+            _write(Path(task.out_dir), task.case, record)
+        return record, False
     key = f"{origin}|{key}"
     i = _begin(task, record, origin, neighbour, key)
     if i is None:
@@ -421,6 +428,7 @@ def _run_start(task: CaseTask, record: dict[str, Any], origin: str, neighbour) -
         cot=cot,
         verified=is_verified(new),
         improved_by=(chain_cot - cot) / chain_cot if chain_cot and cot is not None else None,
+        resim_drift_local=_finite(new.get("resim_drift_local")),
         solve_time_s=_finite(new.get("solve_time_s")),
         start_wall_time_s=_finite(new.get("start_wall_time_s")),
     )
