@@ -652,6 +652,7 @@ def run_multistart(
                 initializer=_worker_init,
                 initargs=(os.getpid(),),
             )
+        clean = False
         try:
             for r in range(1, rounds + 1):
                 tasks = [
@@ -696,9 +697,10 @@ def run_multistart(
                     )
                 if not improved:
                     break
+            clean = True
         finally:
-            if pool is not None:
-                pool.shutdown(wait=True, cancel_futures=True)
+            if pool is not None:  # on an interruption, do not wait for the running starts
+                pool.shutdown(wait=clean, cancel_futures=True)
         Table.from_case_files(out, cases).to_csv(out / "summary.csv")
     summary["wall_time_s"] = time.perf_counter() - t0
     return summary
