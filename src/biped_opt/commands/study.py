@@ -24,7 +24,8 @@ Outputs in DIR:
   summary.csv        one row per case: status, CoT, stiffness per joint, K_zz, iterations, time
   study.json         v_wr_rigid, v_wr_soft, v_rs [m/s or null], max_walk_saving [0-1],
                      max_walk_saving_speed [m/s], rigid_run_speeds, soft_run_speeds, cases,
-                     converged, wall_time_s, figures, ...
+                     converged, relaxation_violations, multistart, wall_time_s,
+                     figures, ...
   figures/           Figs. 4-8 of the paper as PNG and PDF, each when its data exist
   REPORT.md          our numbers beside the paper's, convergence, differences explained
   results/<case id>/ each solved gait (result.json + result.npz; `biped-opt play` reads it)

@@ -379,7 +379,7 @@ def _adopt(record: dict[str, Any], new: Mapping[str, Any], i: int, neighbour) ->
     """The case record with the solver fields of start ``i`` (bookkeeping kept)."""
     chain = record.get("chain_record") or {k: v for k, v in record.items() if k not in _BOOK_KEYS}
     out = {k: chain[k] for k in _CASE_KEYS if k in chain}
-    out.update(new)
+    out.update((k, v) for k, v in new.items() if k != "start_wall_time_s")
     out.update(
         warm_start_from=neighbour.id if neighbour is not None else None,
         cold_retry=False,
