@@ -423,7 +423,7 @@ def test_real_study_keeps_the_best_verified_start(real_study):
     assert study["relaxation_violations"] == relaxation_violations(table)
     report = (out / "REPORT.md").read_text()
     assert "## Multi-start and the relaxation check" in report
-    assert f"({ms['starts_solved']} starts over 3 cases)" in report
+    assert f"({ms['starts_solved']} starts over 3 cases)." in report
 
 
 def test_real_study_resumes_without_solving_again(real_study):
@@ -433,3 +433,20 @@ def test_real_study_resumes_without_solving_again(real_study):
     assert again["multistart"]["this_run"]["starts_solved"] == 0
     assert again["solved_this_run"] == 0
     assert {c.id: case_path(out, c).read_bytes() for c in cases} == before
+
+
+def test_report_section_lists_gains_and_violations_before_and_after(tmp_path):
+    from biped_opt.study.report import _multistart_lines
+
+    solver = _swept(tmp_path)
+    _polish(tmp_path, solver, rounds=1)
+    records = _records(tmp_path)
+    study = summarize(Table.from_records(records.values()))
+    study["multistart"] = multistart_summary(records)
+    text = "\n".join(_multistart_lines(study))
+    assert "optimum): 1 cases, by up to 20.0 % (median 20.0 %)." in text
+    before, after = text.split("Violations after the multi-start pass:")
+    # the polished (0.4, 0.01) case is 20 % cheaper than the chain's (0.4, 0): a violation now
+    assert "| walk | rigid | 0.4 | 0 -> 0.01 | 1.4 | 1.12 | 20.0 % |" in after
+    assert "None." in before.split("Violations of the continuation sweep's table:")[1]
+    assert "1 values changed" in after

@@ -466,9 +466,10 @@ def _multistart_lines(study: Mapping[str, Any]) -> list[str]:
         )
         lines.append(
             f"Each case was solved again from cold and neighbour starts ({ms['starts_solved']} "
-            f"starts over {ms['polished_cases']} cases); {len(ms['improved_cases'])} cases "
-            f"improved{gains} and {len(ms['rescued_cases'])} without a verified chain result "
-            "gained one.  Every case record lists its starts."
+            f"starts over {ms['polished_cases']} cases).  Improved (a cheaper verified "
+            f"optimum): {len(ms['improved_cases'])} cases{gains}.  Without a verified chain "
+            f"result but with a verified start: {len(ms['rescued_cases'])} cases.  Each case "
+            "record lists its starts (origin, status, CoT, verified, gain over the chain)."
         )
         lines += ["", "Violations of the continuation sweep's table:", ""]
         lines += _violation_lines(ms.get("violations_before") or [])
