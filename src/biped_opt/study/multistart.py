@@ -297,18 +297,19 @@ def _solve(task: CaseTask, warm: Any) -> tuple[dict[str, Any], Any]:
     return _clean(record), payload
 
 
-def _source(task: CaseTask, neighbour: Case | None) -> tuple[str | None, Path | None, str]:
-    """(key, warm-start folder, reason) of a start; key None: not available now (reason)."""
+def _source(task: CaseTask, neighbour: Case | None) -> tuple[str | None, Path | None]:
+    """(key, warm-start folder) of a start; key None: the neighbour has no verified result
+    (yet), so the start waits for a later round."""
     if neighbour is None:
-        return COLD, None, ""
+        return COLD, None
     path = case_path(task.out_dir, neighbour)
     if not path.exists():
-        return None, None, f"{neighbour.id} has no record"
+        return None, None
     record = _init_record(read_record(path))
     if not is_verified(record):
-        return None, None, f"{neighbour.id} has no verified result"
+        return None, None
     key = f"{neighbour.id}:{_best_tag(record)}"
-    return key, best_dir(task.out_dir, neighbour, record), ""
+    return key, best_dir(task.out_dir, neighbour, record)
 
 
 def _find(starts: list[dict[str, Any]], key: str) -> int | None:
@@ -398,7 +399,7 @@ def _adopt(record: dict[str, Any], new: Mapping[str, Any], i: int, neighbour) ->
 
 def _run_start(task: CaseTask, record: dict[str, Any], origin: str, neighbour) -> tuple[dict, bool]:
     """Solve one start of the case if not tried yet; returns (record, solved)."""
-    key, folder, _ = _source(task, neighbour)
+    key, folder = _source(task, neighbour)
     if key is None:
         return record, False
     chain = record["starts"][0]
