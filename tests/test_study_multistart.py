@@ -389,6 +389,7 @@ def real_study(tmp_path_factory):
         pairs=("hip_a:hip_b", "knee_a:knee_b"),
         intervals=(16, 6),
         backend="builtin",
+        refine=False,  # one solve per start: the pass is under test, not the mesh refinement
     )
     cases = [
         Case("walk", "rigid", 0.3, 0.0, robot),
