@@ -614,7 +614,9 @@ def run_multistart(
         cases: the cases of the study, all with a record in ``out_dir/cases/``; the starts of
             each are taken among them (:func:`candidate_starts`).
         solve_case: the sweep's ``solve_case(case, warm_start) -> CaseResult``; the payload
-            must have ``save(folder)`` (a :class:`~biped_opt.results.GaitResult`).
+            must have ``save(folder)`` (a :class:`~biped_opt.results.GaitResult`).  Only
+            verified results count, so the records need ``resim_drift_local``: a study
+            solved without verification (``StudySettings(verify=False)``) keeps its chain.
         out_dir: the study folder.
         rounds: at most this many passes over the cases; stops after a pass that improves none.
         workers: local worker processes (None: CPU count); 1 solves in this process.
