@@ -67,3 +67,20 @@ def test_the_finer_mesh_raises_the_stiffness_cap_as_the_stability_function_says(
     r5 = DirectCollocation(5).resolved_step(1e-3)
     np.testing.assert_allclose(caps[1] / caps[0], (r5 / r3) ** 2, rtol=1e-9)
     np.testing.assert_allclose(caps[2] / caps[1], 4.0, rtol=1e-9)
+
+
+def test_a_refined_warm_start_lends_its_final_mesh():
+    from biped_opt.gaits.refine import _start_mesh
+
+    seed = GaitResult(
+        meta={"gait": "walk", "mesh_refinement": [{"intervals": [48, 16], "degree": 5}]},
+        solution=None,
+    )
+    o = _start_mesh(GaitOptions(), seed, "walk")
+    assert (o.intervals, o.degree) == ((48, 16), 5)
+    # a coarser seed mesh, another gait or no refinement record keep the given mesh
+    fine = GaitOptions(intervals=(96, 32), degree=5)
+    assert _start_mesh(fine, seed, "walk") == fine
+    assert _start_mesh(GaitOptions(), seed, "run") == GaitOptions()
+    plain = GaitResult(meta={"gait": "walk"}, solution=None)
+    assert _start_mesh(GaitOptions(), plain, "walk") == GaitOptions()

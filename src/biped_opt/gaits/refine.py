@@ -110,7 +110,8 @@ def solve_resolved(
         request: gait, actuation, speed [m/s], clearance [m].
         options: modelling choices of the first solve (default :class:`GaitOptions`).
         solver: IPOPT options (default the gait default).
-        warm_start: an earlier result seeding the first solve.
+        warm_start: an earlier result seeding the first solve; when it was refined, the first
+            solve uses its final mesh if that is finer than ``options``'.
         refinement: the refinement budget (default :class:`Refinement`).
 
     Returns:
@@ -119,7 +120,7 @@ def solve_resolved(
         ``meta["resolved"]``: True when the last solve is optimal with no stiffness on a mesh
         cap and a drift within the limit.
     """
-    options = options or GaitOptions()
+    options = _start_mesh(options or GaitOptions(), warm_start, request.gait)
     refinement = refinement or Refinement()
     result = solve_gait(robot, request, options, solver, warm_start=warm_start, verify=True)
     history = []
@@ -133,6 +134,21 @@ def solve_resolved(
     result.meta["mesh_refinement"] = history
     result.meta["resolved"] = bool(result.status == "optimal" and not history[-1]["refine_because"])
     return result
+
+
+def _start_mesh(options: GaitOptions, warm_start, gait) -> GaitOptions:
+    """The finer of the given mesh and the final mesh of a refined warm start: a neighbouring
+    gait that needed a finer mesh most likely needs it too, and starting there saves the
+    rounds that would rediscover it."""
+    rounds = warm_start.meta.get("mesh_refinement") if isinstance(warm_start, GaitResult) else None
+    if not rounds or warm_start.meta.get("gait") != Gait(gait).value:
+        return options
+    last = rounds[-1]
+    n_given = options.phase_intervals(Gait(gait))
+    n_seed = tuple(int(n) for n in last["intervals"])
+    if int(last["degree"]) < options.degree or sum(n_seed) < sum(n_given):
+        return options
+    return replace(options, degree=int(last["degree"]), intervals=n_seed)
 
 
 def _refine_reasons(result: GaitResult, options: GaitOptions, refinement: Refinement):
