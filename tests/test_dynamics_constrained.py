@@ -15,6 +15,7 @@ from biped_opt.dynamics import (
     ImpactMap,
     Multibody,
     RigidActuation,
+    RotorInertia,
     SeriesElasticActuation,
     cartesian_stiffness,
     leg_actuated_joints,
@@ -26,6 +27,8 @@ from biped_opt.errors import BackendError, UnknownNameError
 N_STATES = 50
 
 ROBOTS = {"four_bar_biped": four_bar_biped, "softlegs": softlegs}
+
+ARMATURE = RotorInertia.ARMATURE  # the rigid model these checks were written for
 
 
 @pytest.fixture(scope="module", params=list(ROBOTS))
@@ -53,7 +56,7 @@ def _sea_state(act, q, v, rng):
 
 def test_actuation_sizes_and_tied_stiffness(setup):
     robot, mb, _ = setup
-    rig = RigidActuation(robot)
+    rig = RigidActuation(robot, ARMATURE)
     sea = SeriesElasticActuation(robot, tie_symmetric=True)
     free = SeriesElasticActuation(robot, tie_symmetric=False)
     na, nq, nv = len(robot.actuated_joints), robot.model.nq, robot.model.nv
@@ -181,7 +184,7 @@ def _numeric_kkt(robot, act, feet, q, v, u, k=None, x=None):
 def test_implicit_and_explicit_agree_and_match_numeric_pinocchio(setup, kind):
     robot, mb, loops_only = setup
     rng = np.random.default_rng(5)
-    act = RigidActuation(robot) if kind == "rigid" else SeriesElasticActuation(robot)
+    act = RigidActuation(robot, ARMATURE) if kind == "rigid" else SeriesElasticActuation(robot)
     feet = robot.feet[:1]
     dyn = ConstrainedDynamics(mb, act, ContactSet(robot, mb, feet=feet))
     F, f = dyn.implicit, dyn.explicit
@@ -228,7 +231,7 @@ def test_sea_tends_to_rigid_as_stiffness_grows():
     mb = Multibody(robot.model, backend="builtin")
     loops_only = ContactSet(robot, mb, feet=())
     rng = np.random.default_rng(9)
-    rig = RigidActuation(robot)
+    rig = RigidActuation(robot, ARMATURE)
     sea = SeriesElasticActuation(robot, tie_symmetric=False)
     f_r = ConstrainedDynamics(mb, rig, loops_only).explicit
     f_s = ConstrainedDynamics(mb, sea, loops_only).explicit
@@ -262,7 +265,7 @@ def test_loop_closure_holds_under_the_dynamics(setup, kind):
     RK4; the four-bar ankle stays on its loop (position and velocity invariants)."""
     robot, mb, loops_only = setup
     rng = np.random.default_rng(13)
-    act = RigidActuation(robot) if kind == "rigid" else SeriesElasticActuation(robot)
+    act = RigidActuation(robot, ARMATURE) if kind == "rigid" else SeriesElasticActuation(robot)
     for feet in ((), robot.feet[:1]):
         cs = ContactSet(robot, mb, feet=feet)
         f = ConstrainedDynamics(mb, act, cs).explicit
@@ -292,7 +295,7 @@ def test_impact_map(setup, kind):
     continuous; implicit residual zero at the explicit solution."""
     robot, mb, loops_only = setup
     rng = np.random.default_rng(17)
-    act = RigidActuation(robot) if kind == "rigid" else SeriesElasticActuation(robot)
+    act = RigidActuation(robot, ARMATURE) if kind == "rigid" else SeriesElasticActuation(robot)
     after = ContactSet(robot, mb, feet=robot.feet)  # hitting foot + the one already down
     imp = ImpactMap(mb, act, after)
     assert imp.implicit.size1_out(0) == act.nx + after.m
@@ -330,7 +333,11 @@ def test_rigid_impact_includes_motor_inertia():
         mb = Multibody(robot.model, backend="builtin")
         loops_only = ContactSet(robot, mb, feet=())
         q, v = _random_closed(robot, loops_only, np.random.default_rng(1))
-        imp = ImpactMap(mb, RigidActuation(robot), ContactSet(robot, mb, feet=robot.feet[:1]))
+        imp = ImpactMap(
+            mb,
+            RigidActuation(robot, ARMATURE),
+            ContactSet(robot, mb, feet=robot.feet[:1]),
+        )
         outs.append(np.array(imp.explicit(np.concatenate([q, v]), [])[0]).ravel())
     assert np.abs(outs[0] - outs[1]).max() > 1e-3
 

@@ -26,6 +26,7 @@ from biped_opt.dynamics import (
     ImpactMap,
     Multibody,
     RigidActuation,
+    RotorInertia,
     SeriesElasticActuation,
     leg_jacobian,
     pinocchio_casadi_available,
@@ -33,6 +34,8 @@ from biped_opt.dynamics import (
 
 N_STATES = 50
 REQUIRED = os.environ.get("BIPED_OPT_REQUIRE_PINOCCHIO_CASADI", "") == "1"
+
+ARMATURE = RotorInertia.ARMATURE  # the rigid model these checks were written for
 
 
 @pytest.fixture(autouse=True)
@@ -101,7 +104,7 @@ def test_dynamics_contacts_and_impacts_agree(robot_name, kind):
     built = {}
     for backend in ("builtin", "pinocchio"):
         mb = Multibody(robot.model, backend=backend)
-        act = RigidActuation(robot) if kind == "rigid" else SeriesElasticActuation(robot)
+        act = RigidActuation(robot, ARMATURE) if kind == "rigid" else SeriesElasticActuation(robot)
         stance = ContactSet(robot, mb, feet=robot.feet[:1])
         double = ContactSet(robot, mb, feet=robot.feet)
         dyn = ConstrainedDynamics(mb, act, stance)

@@ -45,6 +45,12 @@ def _check(mb: Multibody, act: Actuation, contacts: ContactSet) -> None:
         )
     if contacts.mb is not mb and contacts.mb.model is not mb.model:
         raise BackendError("the contact set was built for a different multibody model")
+    if act.link_model is not mb.model:
+        raise BackendError(
+            "the multibody was built on another model than the actuation's link model (the "
+            "rigid motor inertia sits on the links with RotorInertia.LINK): build it as "
+            "Multibody(act.link_model), or use RotorInertia.ARMATURE on robot.model"
+        )
 
 
 class _Common:
