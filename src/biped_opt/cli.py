@@ -1,7 +1,9 @@
 """Command-line interface: ``biped-opt <command>``.
 
 The CLI is thin: each command module under :mod:`biped_opt.commands` parses its own options,
-calls the Python API and prints.  A command module exposes ``NAME``, ``HELP``,
+calls the Python API and prints.  Usage errors are reported by the command's own parser (with
+that command's usage); a :class:`~biped_opt.errors.BipedOptError` becomes one line on stderr
+and exit status 2.  A command module exposes ``NAME``, ``HELP``,
 ``add_arguments(parser)`` and ``run(args) -> int``.
 """
 
@@ -43,14 +45,18 @@ def build_parser() -> argparse.ArgumentParser:
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        p.set_defaults(_run=module.run, _parser=p)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``biped-opt`` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extras = parser.parse_known_args(argv)
+    if extras:  # reported by the command's own parser, with the command's usage
+        (getattr(args, "_parser", None) or parser).error(
+            f"unrecognized arguments: {' '.join(extras)}"
+        )
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2

@@ -88,3 +88,143 @@ def model_options_from_args(args: argparse.Namespace) -> dict:
 def intervals_from_args(args: argparse.Namespace) -> tuple[int, int] | None:
     """The ``--intervals`` pair, or None for the gait defaults."""
     return tuple(args.intervals) if args.intervals else None
+
+
+# ------------------------------------------------------------------------------------ robot
+
+ROBOT_HELP = (
+    "built-in robot name (softlegs, pointfoot_biped), URDF path, or example-robot-data robot "
+    "name (default: softlegs)"
+)
+JOINT_VALUE = "VALUE|JOINT=VALUE"
+
+
+def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = False) -> None:
+    """Add the robot options every command spells the same way.
+
+    ``--robot``, ``--foot``, ``--pair``, ``--sagittal-reduction``, ``--srdf`` and the actuator
+    options ``--motor-inertia``, ``--motor-damping``, ``--torque-limit`` (each one value for
+    every actuator, and/or ``JOINT=VALUE`` repeated).  ``positional`` also accepts the robot as
+    an optional positional ROBOT (``biped-opt describe softlegs``), the same as ``--robot``.
+    """
+    from biped_opt.model.cli_options import FOOT_SYNTAX, PAIR_SYNTAX
+
+    group = parser.add_argument_group(
+        "robot",
+        "the same on every command; actuator values: options > --srdf > URDF "
+        "<biped_opt:actuator> (or <transmission> reduction) > URDF <limit effort>, 0",
+    )
+    if positional:
+        group.add_argument(
+            "robot_positional", nargs="?", default=None, metavar="ROBOT", help="same as --robot"
+        )
+    group.add_argument("--robot", default=None, metavar="ROBOT", help=ROBOT_HELP)
+    group.add_argument(
+        "--foot",
+        action="append",
+        default=None,
+        metavar=FOOT_SYNTAX,
+        help="name a foot frame (give both sides); default: frames <side>_sole/_heel/_toe",
+    )
+    group.add_argument(
+        "--pair",
+        action="append",
+        default=None,
+        metavar=PAIR_SYNTAX,
+        help="left/right joint pair (repeat for each; J:J for a mid-plane joint); "
+        "default: derived from left/right in the joint names",
+    )
+    group.add_argument(
+        "--sagittal-reduction",
+        dest="sagittal",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="lock the joints that leave the x-z plane (default: on for example-robot-data)",
+    )
+    group.add_argument(
+        "--srdf",
+        default=None,
+        metavar="FILE",
+        help="SRDF with <rotor_params> (read by pinocchio.loadRotorParameters): motor inertia "
+        "= rotor inertia x gear ratio^2 [kg m^2]",
+    )
+    for flag, what in (
+        ("--motor-inertia", "motor inertia reflected to the joint [kg m^2]"),
+        ("--motor-damping", "viscous motor damping [N m s/rad]"),
+        ("--torque-limit", "symmetric torque limit [N m]"),
+    ):
+        group.add_argument(
+            flag,
+            action="append",
+            default=None,
+            metavar=JOINT_VALUE,
+            help=f"{what}: one value for every actuator, or JOINT=VALUE (repeat)",
+        )
+
+
+def robot_name(args: argparse.Namespace) -> str:
+    """The robot of :func:`add_robot_arguments`' options (``--robot`` or the positional)."""
+    from biped_opt.errors import RobotDescriptionError
+
+    flag, pos = getattr(args, "robot", None), getattr(args, "robot_positional", None)
+    if flag is not None and pos is not None and flag != pos:
+        raise RobotDescriptionError(
+            f"robot given twice: ROBOT {pos!r} and --robot {flag!r}; give one of them"
+        )
+    return flag or pos or "softlegs"
+
+
+def robot_options(args: argparse.Namespace) -> dict:
+    """The robot options as JSON-able strings (``result.json``'s ``robot_args``).
+
+    File paths (robot, SRDF) are made absolute so that the robot loads from any directory."""
+    from pathlib import Path
+
+    def absolute(text: str | None) -> str | None:
+        return str(Path(text).expanduser().resolve()) if text and Path(text).is_file() else text
+
+    return {
+        "robot": absolute(robot_name(args)),
+        "foot": getattr(args, "foot", None),
+        "pair": getattr(args, "pair", None),
+        "sagittal": getattr(args, "sagittal", None),
+        "srdf": absolute(getattr(args, "srdf", None)),
+        "motor_inertia": getattr(args, "motor_inertia", None),
+        "motor_damping": getattr(args, "motor_damping", None),
+        "torque_limit": getattr(args, "torque_limit", None),
+    }
+
+
+def load_robot_from_options(options: dict):
+    """Load the robot described by :func:`robot_options` (also reads older ``robot_args``
+    without the actuator keys)."""
+    from biped_opt.model.cli_options import robot_arguments
+    from biped_opt.model.loader import load_robot
+
+    kwargs = robot_arguments(
+        options.get("foot"),
+        options.get("pair"),
+        options.get("sagittal"),
+        options.get("srdf"),
+        options.get("motor_inertia"),
+        options.get("motor_damping"),
+        options.get("torque_limit"),
+    )
+    return load_robot(options.get("robot") or "softlegs", **kwargs)
+
+
+def load_robot_from_args(args: argparse.Namespace):
+    """Load the robot named by the options of :func:`add_robot_arguments`."""
+    return load_robot_from_options(robot_options(args))
+
+
+def robot_for_result(args: argparse.Namespace, meta: dict, folder=None):
+    """The robot of a saved result: the command's robot options when ``--robot`` (or the
+    positional ROBOT) is given, else the robot the result records
+    (:func:`biped_opt.result_robot.load_result_robot`).  For commands that read results
+    (``play``): they add :func:`add_robot_arguments` and call this."""
+    if getattr(args, "robot", None) or getattr(args, "robot_positional", None):
+        return load_robot_from_args(args)
+    from biped_opt.result_robot import load_result_robot
+
+    return load_result_robot(meta, "." if folder is None else folder)

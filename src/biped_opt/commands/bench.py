@@ -19,7 +19,12 @@ import argparse
 import json
 from pathlib import Path
 
-from biped_opt.commands._options import add_discretisation_arguments, intervals_from_args
+from biped_opt.commands._options import (
+    add_discretisation_arguments,
+    add_robot_arguments,
+    intervals_from_args,
+    robot_name,
+)
 
 NAME = "bench"
 HELP = "benchmark gait solves (sizes, timings, variants, derivative cache) and write JSON"
@@ -28,7 +33,7 @@ HELP = "benchmark gait solves (sizes, timings, variants, derivative cache) and w
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``biped-opt bench``."""
     parser.add_argument("--out", type=Path, required=True, help="JSON file to write")
-    parser.add_argument("--robot", default="softlegs", help="robot name or URDF path")
+    add_robot_arguments(parser)
     parser.add_argument("--repeats", type=int, default=3, help="solves per point (default 3)")
     add_discretisation_arguments(parser, backend=False, max_iter=False)
     parser.add_argument(
@@ -59,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from biped_opt.errors import ProblemDefinitionError
     from biped_opt.gaits.builder import GaitOptions
 
+    _refuse_robot_options(args)
     points = STANDARD_POINTS
     if args.points:
         points = tuple(tuple(p.split("/", 1)) for p in args.points)
@@ -70,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
             )
     intervals = intervals_from_args(args)
     cfg = BenchConfig(
-        robot=args.robot,
+        robot=robot_name(args),
         repeats=args.repeats,
         options=GaitOptions(intervals=intervals, degree=args.degree),
         soft_max_iter=args.soft_max_iter,
@@ -85,3 +91,21 @@ def run(args: argparse.Namespace) -> int:
     args.out.write_text(json.dumps(report, indent=1, default=str))
     print(f"wrote {args.out}")
     return 0
+
+
+def _refuse_robot_options(args: argparse.Namespace) -> None:
+    """The benchmark loads ``--robot`` as its files describe it: other robot options are
+    refused rather than ignored."""
+    from biped_opt.errors import ProblemDefinitionError
+
+    given = [
+        "--" + name.replace("_", "-")
+        for name in ("foot", "pair", "srdf", "motor_inertia", "motor_damping", "torque_limit")
+        if getattr(args, name, None)
+    ] + (["--sagittal-reduction"] if args.sagittal is not None else [])
+    if given:
+        raise ProblemDefinitionError(
+            f"bench measures --robot as its files describe it and does not take {given}; "
+            "give the feet, pairs and actuator data in the robot's URDF (<biped_opt:actuator>) "
+            "or solve with biped-opt solve, which takes them all"
+        )

@@ -1,18 +1,28 @@
 """Print a robot model: bodies and masses, joints, actuators, contacts, loops, symmetry pairs.
 
-ROBOT is a built-in name (softlegs), a URDF path or an example-robot-data robot name.  A robot
-whose names carry no left/right words, or whose feet are single frames, is described with
---foot left=FRAME --foot right=FRAME and --pair A:B (once for each pair).
+--robot (or a positional ROBOT) is a built-in name (softlegs, pointfoot_biped), a URDF path or
+an example-robot-data robot name.  A robot whose names carry no left/right words, or whose feet
+are single frames, is described with --foot left=FRAME --foot right=FRAME and --pair A:B (once
+for each pair).  The actuator table says where each value came from (an option, an SRDF's
+<rotor_params>, the URDF, or the default 0); a warning on stderr names the actuated joints
+without motor inertia.
+
+examples:
+  biped-opt describe
+  biped-opt describe --robot pointfoot_biped --foot left=foot_a --foot right=foot_b \\
+      --pair hip_a:hip_b --pair knee_a:knee_b --motor-inertia 0.01
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 import pinocchio as pin
 
-from biped_opt.model.cli_options import add_robot_arguments, load_robot_from_args
+from biped_opt.commands._options import add_robot_arguments, load_robot_from_args
+from biped_opt.model.actuators import QUANTITIES, zero_inertia_warning
 from biped_opt.model.robot import Robot
 
 NAME = "describe"
@@ -21,13 +31,16 @@ HELP = "print the bodies, joints, actuators, contacts, loops and symmetry of a r
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``biped-opt describe``."""
-    add_robot_arguments(parser)
+    add_robot_arguments(parser, positional=True)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Load the robot and print :func:`describe_robot`."""
+    """Load the robot and print :func:`describe_robot` (and the zero-inertia warning)."""
     robot = load_robot_from_args(args)
     print(describe_robot(robot))
+    warning = zero_inertia_warning(robot)
+    if warning:
+        print(warning, file=sys.stderr)
     return 0
 
 
@@ -71,11 +84,24 @@ def describe_robot(robot: Robot) -> str:
             f"  locked by the sagittal reduction ({len(robot.locked_joints)}): "
             + ", ".join(robot.locked_joints)
         )
-    lines += ["", "actuators (torque limit [N m], motor inertia [kg m^2], damping [N m s/rad]):"]
+    lines += [
+        "",
+        "actuators (torque limit [N m], motor inertia reflected to the joint [kg m^2], "
+        "damping [N m s/rad]; source of each):",
+    ]
     for a in robot.actuators:
         lines.append(
             f"  {a.joint:<22} {a.torque_limit:8.4g} {a.motor_inertia:10.4g} {a.motor_damping:8.4g}"
         )
+        if a.sources:
+            lines.append(
+                "      from: "
+                + "; ".join(
+                    f"{short} {a.sources[q]}"
+                    for q, short in zip(QUANTITIES, ("limit", "inertia", "damping"), strict=True)
+                    if q in a.sources
+                )
+            )
     if not robot.actuators:
         lines.append("  none")
     lines += ["", "contacts:"]

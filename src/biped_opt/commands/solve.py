@@ -3,17 +3,31 @@
 With no option this solves the default case: SoftLegs, soft (series-elastic) walking at
 0.4 m/s with a swing-foot clearance of 0.01 m, into ./out/walk-soft-0.40-0.010.
 
-The cost is the Cost of Transport of the paper's eq. (7); speed and step length follow the
-stride law eq. (14); the switching time is free.  Soft actuation optimises one stiffness per
-joint pair (the same on both legs).  Without --warm-start a soft gait is seeded by the rigid
-gait of the same stride.  The exit status is 0 when IPOPT converged, 1 otherwise (the result is
-written either way, with its status).
+The objective is eq. (7) of "Analysis of series elasticity in locomotion of a planar bipedal
+robot", int ||u||^2 dt / (m g L) [N m s], which that paper calls Cost of Transport; result.json
+keeps it as effort_cot (and cot, the same number) and adds mechanical_cot, the dimensionless
+mechanical Cost of Transport (positive actuator work / (m g L)), to compare with published
+values.  Speed and step length follow the stride law eq. (14); the switching time is free.
+Soft actuation optimises one stiffness per joint pair and needs a positive motor inertia on
+every actuator (--motor-inertia, --srdf or the URDF).  Without --warm-start a soft gait is
+seeded by the rigid gait of the same stride; --warm-start takes a result of either actuation.
+Unless --no-refine (or --no-verify) is given, the mesh is refined until no stiffness sits on a
+mesh-derived cap and the re-simulation drift is <= 1e-3 (biped_opt.gaits.refine).
+
+Progress lines (stage, iteration, objective, constraint violation) go to stderr, at most one a
+second (--quiet: none).  The last line is the verdict: optimal/acceptable/failed, verified or
+not (local re-simulation drift <= 1e-2, loop gap when reported, fine-grid dynamics defect
+<= 0.1 m g l), and the active bounds (switch time, stiffness, velocity and position limits).
+
+exit status: 0 optimal and verified (or --no-verify), 1 failed (not converged), 2 invalid
+input, 3 acceptable (IPOPT's acceptable level, verified), 4 converged but not verified; the
+result is written in every case but 2.
 
 examples:
   biped-opt solve
   biped-opt solve --gait run --actuation rigid --speed 0.5 --clearance 0.02
   biped-opt solve --robot my_biped.urdf --foot left=l_foot --foot right=r_foot \\
-      --pair hip_l:hip_r --pair knee_l:knee_r --actuation rigid
+      --pair hip_l:hip_r --pair knee_l:knee_r --motor-inertia 0.02 --actuation rigid
 """
 
 from __future__ import annotations
@@ -26,14 +40,19 @@ from pathlib import Path
 from biped_opt.commands._options import (
     add_discretisation_arguments,
     add_model_arguments,
+    add_robot_arguments,
     intervals_from_args,
+    load_robot_from_args,
     model_options_from_args,
+    robot_options,
 )
 from biped_opt.gaits.builder import GaitOptions
+from biped_opt.gaits.metrics import gait_verdict
 from biped_opt.gaits.refine import solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
 from biped_opt.gaits.verify import CONSISTENT_DRIFT
-from biped_opt.model.cli_options import add_robot_arguments, load_robot_from_args
+from biped_opt.model.actuators import require_motor_inertia, zero_inertia_warning
+from biped_opt.ocp.progress import ProgressPrinter, reporting
 
 NAME = "solve"
 HELP = "optimise a walking or running gait (writes result.json and result.npz)"
@@ -41,7 +60,7 @@ HELP = "optimise a walking or running gait (writes result.json and result.npz)"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``biped-opt solve``."""
-    add_robot_arguments(parser, positional=False)
+    add_robot_arguments(parser)
     parser.add_argument("--gait", choices=("walk", "run"), default="walk")
     parser.add_argument("--actuation", choices=("rigid", "soft"), default="soft")
     parser.add_argument("--speed", type=float, default=0.4, help="forward speed [m/s]")
@@ -66,6 +85,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="solve on the given mesh only (default: refine the mesh until no stiffness sits on "
         "a mesh-derived cap and the re-simulation drift is <= 1e-3)",
     )
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress lines (the summary stays)"
+    )
 
 
 def default_out(args: argparse.Namespace) -> Path:
@@ -74,7 +96,7 @@ def default_out(args: argparse.Namespace) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Solve, save, print a summary; exit 0 when converged."""
+    """Solve, save, print a summary and the verdict; the exit status is the verdict's."""
     from dataclasses import replace
 
     from biped_opt.result_io import check_output_folder, save_or_rescue
@@ -83,6 +105,10 @@ def run(args: argparse.Namespace) -> int:
 
     robot = load_robot_from_args(args)
     out = check_output_folder(args.out or default_out(args))
+    if args.actuation == "soft":
+        require_motor_inertia(robot)
+    elif zero_inertia_warning(robot):
+        print(zero_inertia_warning(robot), file=sys.stderr)
     options = GaitOptions(
         intervals=intervals_from_args(args),
         degree=args.degree,
@@ -91,31 +117,57 @@ def run(args: argparse.Namespace) -> int:
     )
     warm = GaitResult.load(args.warm_start) if args.warm_start else None
     if warm is not None:
-        check_warm_start(warm.meta, robot, str(args.warm_start), args.actuation)
+        # the robot must match; the actuation may differ (lift_across_actuations)
+        check_warm_start(warm.meta, robot, str(args.warm_start))
     request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
-    print(
-        f"solving {args.gait} ({args.actuation}) of {robot.name} at {args.speed} m/s, "
-        f"f_h = {args.clearance} m ...",
-        flush=True,
-    )
-    solver = replace(DEFAULT_SOLVER, max_iter=args.max_iter)
-    if args.no_refine or args.no_verify:
-        result = solve_gait(
-            robot, request, options, solver, warm_start=warm, verify=not args.no_verify
+    if not args.quiet:
+        print(
+            f"solving {args.gait} ({args.actuation}) of {robot.name} at {args.speed} m/s, "
+            f"f_h = {args.clearance} m ...",
+            file=sys.stderr,
+            flush=True,
         )
-    else:
-        result = solve_resolved(robot, request, options, solver, warm_start=warm)
+    solver = replace(DEFAULT_SOLVER, max_iter=args.max_iter)
+    with reporting(None if args.quiet else ProgressPrinter()):
+        if args.no_refine or args.no_verify:
+            result = solve_gait(
+                robot, request, options, solver, warm_start=warm, verify=not args.no_verify
+            )
+        else:
+            result = solve_resolved(robot, request, options, solver, warm_start=warm)
+    result.meta["robot_args"] = robot_options(args)
     save_or_rescue(result.save, out)
-    m = result.meta
-    keys = ("status", "ipopt_status", "cot", "stiffness", "switch_time", "iterations")
-    keys += ("solve_time_s",)
-    print(json.dumps({k: m[k] for k in keys}, indent=2))
-    if "verification" in m:
-        v = m["verification"]
+    _print_summary(result.meta)
+    print(f"written {out / 'result.json'} and {out / 'result.npz'}")
+    line, code = gait_verdict(result.meta)
+    print(line)
+    return code
+
+
+def _print_summary(m: dict) -> None:
+    keys = (
+        "status",
+        "ipopt_status",
+        "effort_cot",
+        "mechanical_cot",
+        "positive_work",
+        "stiffness",
+        "switch_time",
+        "iterations",
+        "solve_time_s",
+    )
+    print(json.dumps({k: m.get(k) for k in keys}, indent=2))
+    print(
+        f"effort_cot = {m['effort_cot']:.4g} N m s (eq. (7), the objective); mechanical_cot = "
+        f"{m['mechanical_cot']:.4g} (dimensionless, positive work {m['positive_work']:.4g} J "
+        f"/ (m g L))"
+    )
+    v = m.get("verification")
+    if v:
         drift = v.get("resim_drift_local")
         print(
-            f"verification: local re-simulation drift {drift:.2e}, "
-            f"fine-grid defect {v.get('fine_defect_max'):.2e}"
+            f"verification: local re-simulation drift {drift:.2e} (state units), fine-grid "
+            f"defect {v.get('fine_defect_max'):.2e} (largest DAE residual row, its own unit)"
         )
         if drift is not None and drift > CONSISTENT_DRIFT:
             print(
@@ -124,5 +176,3 @@ def run(args: argparse.Namespace) -> int:
                 "dynamically consistent on this mesh; use more --intervals",
                 file=sys.stderr,
             )
-    print(f"written {out / 'result.json'} and {out / 'result.npz'}")
-    return 0 if result.success else 1

@@ -56,10 +56,11 @@ from pathlib import Path
 from biped_opt.commands._options import (
     add_discretisation_arguments,
     add_model_arguments,
+    add_robot_arguments,
     intervals_from_args,
     model_options_from_args,
+    robot_options,
 )
-from biped_opt.model.cli_options import add_robot_arguments
 from biped_opt.study.grid import ACTUATIONS, GAITS, build_grid, default_grid
 
 NAME = "study"
@@ -112,7 +113,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="at most N multi-start passes (default 2; stops when a pass improves nothing)",
     )
-    add_robot_arguments(parser, positional=False)
+    add_robot_arguments(parser)
 
 
 def _positive_int(text: str) -> int:
@@ -125,16 +126,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _cases(args: argparse.Namespace):
+def _cases(args: argparse.Namespace, robot: str):
     if args.speeds is None:
         return default_grid(
-            robot=args.robot,
+            robot=robot,
             quick=args.quick,
             gaits=args.gaits,
             actuations=args.actuations,
             clearances=args.clearances,
         )
-    grid = default_grid(robot=args.robot, quick=args.quick)  # for the default lists only
+    grid = default_grid(robot=robot, quick=args.quick)  # for the default lists only
     return build_grid(
         gaits=args.gaits or sorted({c.gait for c in grid}, key=GAITS.index),
         actuations=args.actuations or sorted({c.actuation for c in grid}, key=ACTUATIONS.index),
@@ -142,7 +143,7 @@ def _cases(args: argparse.Namespace):
         clearances=args.clearances
         if args.clearances is not None
         else sorted({c.clearance for c in grid}),
-        robot=args.robot,
+        robot=robot,
     )
 
 
@@ -157,12 +158,17 @@ def run(args: argparse.Namespace) -> int:
     from biped_opt.study.sweep import failed_cases, finished_cases
 
     check_output_folder(args.out, "study folder")
-    cases = _cases(args)
+    ro = robot_options(args)
+    cases = _cases(args, ro["robot"])
     settings = StudySettings(
-        robot=args.robot,
+        robot=ro["robot"],
         feet=tuple(args.foot or ()),
         pairs=tuple(args.pair or ()),
         sagittal=args.sagittal,
+        srdf=ro["srdf"],
+        motor_inertia=tuple(args.motor_inertia or ()),
+        motor_damping=tuple(args.motor_damping or ()),
+        torque_limit=tuple(args.torque_limit or ()),
         intervals=intervals_from_args(args),
         degree=args.degree,
         max_iter=args.max_iter,
@@ -170,6 +176,11 @@ def run(args: argparse.Namespace) -> int:
         refine=not args.no_refine,
         **model_options_from_args(args),
     )
+    if any(c.actuation == "soft" for c in cases):
+        from biped_opt.model.actuators import require_motor_inertia
+        from biped_opt.study.runner import load_study_robot
+
+        require_motor_inertia(load_study_robot(settings.robot, settings))
     done = len(finished_cases(args.out, cases))
     failed = failed_cases(args.out, cases) if args.retry_failed else []
     retry = f", {len(failed)} failed ones to solve again" if failed else ""

@@ -138,69 +138,186 @@ def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = Non
     over its collocation points.  ``k`` is the problem's stiffness guess unless given, clipped to
     the stiffness bounds [N m/rad].
     """
-    from biped_opt.ocp import Block, DirectCollocation, Scheme
-    from biped_opt.ocp.collocation import _lagrange_derivative
+    from biped_opt.ocp import Block
 
     nlp = gp_soft.nlp
     act = gp_soft.actuation_model
     if not act.is_elastic:
         raise ValueError("soft_guess_from_rigid needs a series-elastic gait problem")
-    k_guess = float(gp_soft.options.stiffness_guess if stiffness is None else stiffness)
-    (k_param_problem,) = [p for p in gp_soft.problem.parameters if p.name == "stiffness"]
-    k_lo, k_hi = k_param_problem.arrays()[:2]
-    k_param = np.clip(np.full(np.shape(k_lo), k_guess), k_lo, k_hi)
-    k = np.asarray(act.parameter_map, dtype=float) @ k_param  # per actuated joint
-    I_m = np.asarray(act.motor_inertia, dtype=float)
-    B_m = np.asarray(act.motor_damping, dtype=float)
-    robot = gp_soft.robot
-    rigid_act = RigidActuation(robot, rotor_inertia=gp_soft.options.rotor_inertia)
-    nq, nv = robot.model.nq, robot.model.nv
-    idx = np.asarray(robot.actuated_v_indices)
-    idx_q = np.asarray(act.actuated_q_indices)
-
+    k_param_problem, k_param, k = _stiffness_guess(gp_soft, stiffness)
     for phase in gp_soft.phases:
-        traj = rigid_solution.phase(phase.name)
-        col = DirectCollocation(traj.degree, Scheme(traj.scheme))
-        # d/dt at the c + 1 nodes [0, tau_1..tau_c] of the interval polynomial
-        Dn = _lagrange_derivative(col.nodes, col.nodes) / traj.h  # (c+1, c+1), rows: evaluation
-        n_int = traj.intervals
-        X = np.concatenate([traj.x[:-1, None, :], traj.xc], axis=1)  # (N, c+1, nx) node states
-        q, v = X[..., :nq], X[..., nq : nq + nv]
-        a = np.einsum("ij,kjn->kin", Dn, v)  # link accelerations at the nodes
-        rotor = np.array(
-            [
-                [rigid_act.rotor_force(qq, vv, aa)[idx] for qq, vv, aa in zip(*node, strict=True)]
-                for node in zip(q, v, a, strict=True)
-            ]
-        )
-        tau = traj.u[:, None, :] - B_m * v[..., idx] - rotor  # (N, c+1, na)
-        # one value per boundary node: average of the two sides where the control jumps
-        tau_b = np.empty((n_int + 1, idx.size))
-        tau_b[0] = tau[0, 0]
-        tau_b[1:-1] = 0.5 * (tau[1:, 0] + tau[:-1, -1]) if col.endpoint_coincides else tau[1:, 0]
-        tau_b[-1] = tau[-1, -1]
-        tau_nodes = tau.copy()
-        tau_nodes[:, 0] = tau_b[:-1]
-        if col.endpoint_coincides:
-            tau_nodes[:, -1] = tau_b[1:]
-        theta = q[..., idx_q] + tau_nodes / k
-        dtheta = np.einsum("ij,kjn->kin", Dn, theta)
-        ddtheta = np.einsum("ij,kjn->kin", Dn, dtheta)
-        motor = I_m * ddtheta + B_m * dtheta + k * (theta - q[..., idx_q])
-        u_soft = motor[:, 1:, :].mean(axis=1)  # least squares over the collocation points
-        lifted = np.concatenate([q, theta, v, dtheta], axis=-1)  # (N, c+1, nx_soft)
-        x_b = np.concatenate([lifted[:, 0], lifted[-1:, -1]], axis=0)
-        if not col.endpoint_coincides:
-            x_b[-1] = np.concatenate(
-                [traj.x[-1, :nq], theta[-1, -1], traj.x[-1, nq : nq + nv], dtheta[-1, -1]]
-            )
+        x_b, x_c, u_soft = _lift_rigid_phase(gp_soft, rigid_solution.phase(phase.name), k)
         nlp.guess[nlp.variables(phase, Block.X).indices] = x_b
-        nlp.guess[nlp.variables(phase, Block.XC).indices] = lifted[:, 1:]
+        nlp.guess[nlp.variables(phase, Block.XC).indices] = x_c
         nlp.guess[nlp.variables(phase, Block.U).indices] = u_soft
-        nlp.guess[nlp.variables(phase, Block.Z).indices] = traj.z
+        nlp.guess[nlp.variables(phase, Block.Z).indices] = rigid_solution.phase(phase.name).z
         dur = nlp.phase_layout(phase).duration
         if dur is not None:
             nlp.guess[dur.indices] = rigid_solution.durations[phase.name]
     for name, value in rigid_solution.impulses.items():
         nlp.guess[nlp.variables(name, Block.IMPULSE).indices] = value
     nlp.guess[nlp.variables(k_param_problem, Block.PARAMETER).indices] = k_param
+
+
+def _stiffness_guess(gp_soft, stiffness: float | None):
+    """(stiffness Parameter, its guessed value, per-joint k [N m/rad]) of a soft problem."""
+    act = gp_soft.actuation_model
+    k_guess = float(gp_soft.options.stiffness_guess if stiffness is None else stiffness)
+    (k_param_problem,) = [p for p in gp_soft.problem.parameters if p.name == "stiffness"]
+    k_lo, k_hi = k_param_problem.arrays()[:2]
+    k_param = np.clip(np.full(np.shape(k_lo), k_guess), k_lo, k_hi)
+    k = np.asarray(act.parameter_map, dtype=float) @ k_param  # per actuated joint
+    return k_param_problem, k_param, k
+
+
+def _node_derivative(traj):
+    """(D, collocation method): D (c+1, c+1) is d/dt at the nodes [0, tau_1..tau_c] of an
+    interval polynomial of ``traj`` (rows: evaluation node)."""
+    from biped_opt.ocp import DirectCollocation, Scheme
+    from biped_opt.ocp.collocation import _lagrange_derivative
+
+    col = DirectCollocation(traj.degree, Scheme(traj.scheme))
+    return _lagrange_derivative(col.nodes, col.nodes) / traj.h, col
+
+
+def _lift_rigid_phase(gp_soft, traj, k: np.ndarray):
+    """Series-elastic boundary states, collocation states and controls of one rigid phase
+    trajectory (see :func:`soft_guess_from_rigid`): ``(x (N+1, nx), xc (N, c, nx), u (N, na))``."""
+    act = gp_soft.actuation_model
+    I_m = np.asarray(act.motor_inertia, dtype=float)
+    B_m = np.asarray(act.motor_damping, dtype=float)
+    robot = gp_soft.robot
+    nq, nv = robot.model.nq, robot.model.nv
+    idx = np.asarray(robot.actuated_v_indices)
+    idx_q = np.asarray(act.actuated_q_indices)
+    Dn, col = _node_derivative(traj)  # (c+1, c+1), rows: evaluation
+    n_int = traj.intervals
+    X = np.concatenate([traj.x[:-1, None, :], traj.xc], axis=1)  # (N, c+1, nx) node states
+    q, v = X[..., :nq], X[..., nq : nq + nv]
+    a = np.einsum("ij,kjn->kin", Dn, v)  # link accelerations at the nodes
+    rigid_act = RigidActuation(robot, rotor_inertia=gp_soft.options.rotor_inertia)
+    tau = traj.u[:, None, :] - B_m * v[..., idx] - _rotor_torque(rigid_act, q, v, a, idx)
+    # one value per boundary node: average of the two sides where the control jumps
+    tau_b = np.empty((n_int + 1, idx.size))
+    tau_b[0] = tau[0, 0]
+    tau_b[1:-1] = 0.5 * (tau[1:, 0] + tau[:-1, -1]) if col.endpoint_coincides else tau[1:, 0]
+    tau_b[-1] = tau[-1, -1]
+    tau_nodes = tau.copy()
+    tau_nodes[:, 0] = tau_b[:-1]
+    if col.endpoint_coincides:
+        tau_nodes[:, -1] = tau_b[1:]
+    theta = q[..., idx_q] + tau_nodes / k
+    dtheta = np.einsum("ij,kjn->kin", Dn, theta)
+    ddtheta = np.einsum("ij,kjn->kin", Dn, dtheta)
+    motor = I_m * ddtheta + B_m * dtheta + k * (theta - q[..., idx_q])
+    u_soft = motor[:, 1:, :].mean(axis=1)  # least squares over the collocation points
+    lifted = np.concatenate([q, theta, v, dtheta], axis=-1)  # (N, c+1, nx_soft)
+    x_b = np.concatenate([lifted[:, 0], lifted[-1:, -1]], axis=0)
+    if not col.endpoint_coincides:
+        x_b[-1] = np.concatenate(
+            [traj.x[-1, :nq], theta[-1, -1], traj.x[-1, nq : nq + nv], dtheta[-1, -1]]
+        )
+    return x_b, lifted[:, 1:], u_soft
+
+
+def _seed_joint_stiffness(gp_rigid, seed) -> np.ndarray:
+    """Per-joint stiffness [N m/rad] of a series-elastic seed (tied or per joint)."""
+    from biped_opt.dynamics import SeriesElasticActuation
+
+    p = np.asarray(seed.parameters.get("stiffness", []), dtype=float).reshape(-1)
+    robot = gp_rigid.robot
+    act = SeriesElasticActuation(robot, tie_symmetric=p.size != robot.na)
+    if p.size != act.np:
+        from biped_opt.errors import ProblemDefinitionError
+
+        raise ProblemDefinitionError(
+            f"soft warm start has {p.size} stiffness values; {robot.name!r} needs {robot.na} "
+            f"(per joint) or {act.np} (per pair)"
+        )
+    return np.asarray(act.parameter_map, dtype=float) @ p
+
+
+def _rotor_torque(rigid_act, q, v, a, idx) -> np.ndarray:
+    """Actuated rows of the rigid model's motor-inertia force at every node, (N, c+1, na)
+    [N m] (:meth:`RigidActuation.rotor_force`)."""
+    return np.array(
+        [
+            [rigid_act.rotor_force(qq, vv, aa)[idx] for qq, vv, aa in zip(*node, strict=True)]
+            for node in zip(q, v, a, strict=True)
+        ]
+    )
+
+
+def _lower_soft_phase(gp_rigid, traj, k: np.ndarray):
+    """Rigid ``(x, xc, u)`` of one series-elastic phase trajectory: the link states are kept
+    and the control of each interval is the torque the rigid actuator needs for the same link
+    motion, ``u = K (theta - chi) + B v + S tau_rotor`` (eq. (3)'s spring torque plus the
+    motor's damping and inertia force of the rigid model, eq. (1)-(2)), averaged over the
+    interval's collocation points."""
+    act = gp_rigid.actuation_model
+    robot = gp_rigid.robot
+    nq, nv, na = robot.model.nq, robot.model.nv, robot.na
+    idx = np.asarray(robot.actuated_v_indices)
+    idx_q = np.asarray(act.actuated_q_indices)
+    B_m = np.asarray(act.motor_damping, dtype=float)
+    Dn, _ = _node_derivative(traj)
+    X = np.concatenate([traj.x[:-1, None, :], traj.xc], axis=1)  # (N, c+1, nx_soft)
+    q, theta = X[..., :nq], X[..., nq : nq + na]
+    v = X[..., nq + na : nq + na + nv]
+    a = np.einsum("ij,kjn->kin", Dn, v)
+    u = k * (theta - q[..., idx_q]) + B_m * v[..., idx] + _rotor_torque(act, q, v, a, idx)
+    keep = np.r_[0:nq, nq + na : nq + na + nv]
+    return traj.x[:, keep], traj.xc[..., keep], u[:, 1:, :].mean(axis=1)
+
+
+def lift_across_actuations(gp, seed):
+    """A seed of the other actuation, lifted into ``gp``'s state layout (a new Solution).
+
+    rigid seed, soft ``gp``: the lift of :func:`soft_guess_from_rigid` (springs carry the
+    link-side part of the rigid torque, k = the problem's stiffness guess); soft seed, rigid
+    ``gp``: the motor states are dropped and the rigid torque is the spring torque plus the
+    motor damping and inertia terms, ``u = K (theta - chi) + B v + S tau_rotor``.  The result
+    has the seed's mesh; :func:`biped_opt.ocp.solver.guess_from_solution` resamples it onto
+    ``gp``'s.
+
+    Raises ProblemDefinitionError when the seed is not a half cycle of the same robot and gait
+    (its phases, joints and actuators must match ``gp``'s).
+    """
+    import copy
+
+    from biped_opt.errors import ProblemDefinitionError
+
+    robot = gp.robot
+    nq, na = robot.model.nq, robot.na
+    sizes = {2 * nq: "rigid", 2 * nq + 2 * na: "soft"}
+    names = [ph.name for ph in gp.phases]
+    if sorted(seed.phases) != sorted(names):
+        raise ProblemDefinitionError(
+            f"warm start has phases {sorted(seed.phases)}; this {gp.stride.gait.value} problem "
+            f"has {names}: a warm start must be a result of the same gait"
+        )
+    widths = {tr.x.shape[1] for tr in seed.phases.values()}
+    kind = sizes.get(next(iter(widths))) if len(widths) == 1 else None
+    if kind is None:
+        raise ProblemDefinitionError(
+            f"warm start has {sorted(widths)} states; {robot.name!r} has {2 * nq} (rigid) or "
+            f"{2 * nq + 2 * na} (soft): a warm start must be a result of the same robot "
+            f"({nq} coordinates, {na} actuators)"
+        )
+    target = "soft" if gp.actuation_model.is_elastic else "rigid"
+    if kind == target:
+        return seed
+    lifted = copy.deepcopy(seed)
+    if target == "soft":
+        _, k_param, k = _stiffness_guess(gp, None)
+        for name, tr in lifted.phases.items():
+            tr.x, tr.xc, tr.u = _lift_rigid_phase(gp, seed.phases[name], k)
+        lifted.parameters = {"stiffness": k_param}
+    else:
+        k = _seed_joint_stiffness(gp, seed)
+        for name, tr in lifted.phases.items():
+            tr.x, tr.xc, tr.u = _lower_soft_phase(gp, seed.phases[name], k)
+        lifted.parameters = {}
+    lifted.signature = []
+    lifted.lam_x = lifted.lam_g = None
+    return lifted

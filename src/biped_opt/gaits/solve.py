@@ -16,7 +16,8 @@ import numpy as np
 from biped_opt.dynamics import leg_jacobian, vertical_stiffness
 from biped_opt.gaits.bounds import active_bounds
 from biped_opt.gaits.builder import ActuationKind, GaitOptions, GaitProblem, build_gait
-from biped_opt.gaits.guess import soft_guess_from_rigid
+from biped_opt.gaits.guess import lift_across_actuations, soft_guess_from_rigid
+from biped_opt.gaits.metrics import gait_metrics
 from biped_opt.ocp import Solution, SolverOptions, solve
 from biped_opt.result_robot import robot_record
 from biped_opt.results import GaitResult
@@ -65,7 +66,8 @@ def solve_gait(
         options: modelling choices (:class:`GaitOptions`).
         solver: IPOPT options (default :data:`DEFAULT_SOLVER`).
         warm_start: an earlier result (e.g. a neighbouring speed) whose trajectories seed this
-            problem (resampled by phase name when the meshes differ).
+            problem (resampled by phase name when the meshes differ; a result of the other
+            actuation is lifted first, :func:`~biped_opt.gaits.guess.lift_across_actuations`).
         verify: re-simulate the solved gait with numeric Pinocchio and check the collocation
             defect on a finer grid (stored under ``meta["verification"]``).
 
@@ -81,6 +83,8 @@ def solve_gait(
     )
     build_s = time.perf_counter() - t_start
     seed = warm_start.solution if isinstance(warm_start, GaitResult) else warm_start
+    if seed is not None:  # a result of the other actuation is lifted into this one's states
+        seed = lift_across_actuations(gp, seed)
     homotopy = None
     stages: list[dict] = []
     if seed is None and gp.actuation is ActuationKind.SOFT:
@@ -395,7 +399,8 @@ def describe_solution(gp: GaitProblem, solution: Solution) -> dict:
         "switch_time": t_s,
         "status": solution.status.value,
         "ipopt_status": solution.return_status,
-        "cot": float(solution.cost),
+        "cot": float(solution.cost),  # alias of effort_cot (eq. (7), N m s)
+        **gait_metrics(gp, solution),
         "stiffness": stiffness,
         "kzz": kzz,
         "iterations": int(solution.iterations),

@@ -1,20 +1,20 @@
-"""Robot options shared by the CLI commands: ``ROBOT``, ``--foot``, ``--pair``, ``--sagittal``.
+"""Robot option strings -> :func:`biped_opt.load_robot` keyword arguments.
 
-A command module calls :func:`add_robot_arguments` in its ``add_arguments`` and
-:func:`load_robot_from_args` in its ``run``::
+The strings are those of the CLI's robot options (``--foot``, ``--pair``, ``--sagittal-reduction``,
+``--srdf``, ``--motor-inertia``, ``--motor-damping``, ``--torque-limit``; argparse itself lives
+in :mod:`biped_opt.commands._options`), also stored in ``result.json``'s ``robot_args`` and in
+a study's settings, so that a robot can be loaded again from them::
 
-    biped-opt describe tests/data/pointfoot_biped.urdf \\
-        --foot left=foot_a --foot right=foot_b --pair hip_a:hip_b --pair knee_a:knee_b
+    robot_arguments(["left=foot_a", "right=foot_b"], ["hip_a:hip_b", "knee_a:knee_b"])
 """
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from typing import Any
 
 from biped_opt.errors import RobotDescriptionError, SymmetryError
-from biped_opt.model.robot import FootSpec, Robot
+from biped_opt.model.robot import FootSpec
 
 FOOT_SYNTAX = "SIDE=FRAME[,heel=FRAME,toe=FRAME]"
 PAIR_SYNTAX = "JOINT_A:JOINT_B"
@@ -58,8 +58,17 @@ def robot_arguments(
     feet: Sequence[str] | None = None,
     pairs: Sequence[str] | None = None,
     sagittal: bool | None = None,
+    srdf: str | None = None,
+    motor_inertia: Sequence[str] | None = None,
+    motor_damping: Sequence[str] | None = None,
+    torque_limit: Sequence[str] | None = None,
 ) -> dict[str, Any]:
-    """Keyword arguments of :func:`biped_opt.load_robot` from the CLI option strings."""
+    """Keyword arguments of :func:`biped_opt.load_robot` from the CLI option strings.
+
+    The actuator values are ``["VALUE"]`` (every actuator) and/or ``["JOINT=VALUE", ...]``
+    (see :func:`biped_opt.model.actuators.parse_joint_values`)."""
+    from biped_opt.model.actuators import parse_joint_values
+
     kwargs: dict[str, Any] = {}
     if feet:
         kwargs["feet"] = [parse_foot(f) for f in feet]
@@ -67,50 +76,14 @@ def robot_arguments(
         kwargs["joint_pairs"] = [parse_pair(p) for p in pairs]
     if sagittal is not None:
         kwargs["sagittal_reduction"] = sagittal
+    if srdf:
+        kwargs["srdf"] = srdf
+    for name, items in (
+        ("motor_inertia", motor_inertia),
+        ("motor_damping", motor_damping),
+        ("torque_limit", torque_limit),
+    ):
+        values = parse_joint_values("--" + name.replace("_", "-"), items)
+        if values is not None:
+            kwargs[name] = values
     return kwargs
-
-
-def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = True) -> None:
-    """Add ``ROBOT`` (or ``--robot``), ``--foot``, ``--pair`` and ``--sagittal-reduction``."""
-    help_robot = (
-        "built-in robot name (softlegs), URDF path, or example-robot-data robot name "
-        "(default: softlegs)"
-    )
-    if positional:
-        parser.add_argument(
-            "robot", nargs="?", default="softlegs", metavar="ROBOT", help=help_robot
-        )
-    else:
-        parser.add_argument("--robot", default="softlegs", metavar="ROBOT", help=help_robot)
-    parser.add_argument(
-        "--foot",
-        action="append",
-        default=None,
-        metavar=FOOT_SYNTAX,
-        help="name a foot frame (give both sides); default: frames <side>_sole/_heel/_toe",
-    )
-    parser.add_argument(
-        "--pair",
-        action="append",
-        default=None,
-        metavar=PAIR_SYNTAX,
-        help="left/right joint pair (repeat for each; J:J for a mid-plane joint); "
-        "default: derived from left/right in the joint names",
-    )
-    parser.add_argument(
-        "--sagittal-reduction",
-        dest="sagittal",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="lock the joints that leave the x-z plane (default: on for example-robot-data)",
-    )
-
-
-def load_robot_from_args(args: argparse.Namespace) -> Robot:
-    """Load the robot named by the options of :func:`add_robot_arguments`."""
-    from biped_opt.model.loader import load_robot
-
-    kwargs = robot_arguments(
-        getattr(args, "foot", None), getattr(args, "pair", None), getattr(args, "sagittal", None)
-    )
-    return load_robot(args.robot, **kwargs)

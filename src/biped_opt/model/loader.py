@@ -20,9 +20,10 @@ import pinocchio as pin
 from biped_opt.errors import RobotDescriptionError, UnknownNameError
 from biped_opt.model import urdf_extensions as ux
 from biped_opt.model import validation
+from biped_opt.model.actuators import ActuatorOverrides, JointValues, resolve_actuators
 from biped_opt.model.planar import frame_planar_jacobian, frame_planar_pose
 from biped_opt.model.resources import example_robot_data_dir, resolve_robot
-from biped_opt.model.robot import ActuatorSpec, Foot, FootSpec, LoopClosure, Robot
+from biped_opt.model.robot import Foot, FootSpec, LoopClosure, Robot
 from biped_opt.model.symmetry import build_symmetry, split_side
 
 BASE_JOINTS = ux.BASE_JOINTS
@@ -38,8 +39,10 @@ def load_robot(
     feet: Sequence[FootSpec | tuple[str, str]] | None = None,
     joint_pairs: Sequence[tuple[str, str]] | None = None,
     sagittal_reduction: bool | None = None,
-    motor_inertia: float = 0.0,
-    motor_damping: float = 0.0,
+    srdf: str | Path | None = None,
+    motor_inertia: JointValues = None,
+    motor_damping: JointValues = None,
+    torque_limit: JointValues = None,
     mirrored_inertia: bool = True,
 ) -> Robot:
     """Load a robot as a planar model.
@@ -52,8 +55,12 @@ def load_robot(
     be in one (mid-plane joints as ``(j, j)``); default: derived from the joint names.
     sagittal_reduction: lock every joint that does not move in the x–z plane; default True for
     example-robot-data robots, False otherwise (then such a joint is an error).
-    motor_inertia [kg m^2], motor_damping [N m s/rad]: defaults for actuated joints without a
-    ``<biped_opt:actuator>`` element (whose torque limit is the URDF effort limit).
+    srdf: an SRDF whose ``<rotor_params>`` give rotor inertia and gear ratio (reflected motor
+    inertia = rotor inertia x gear ratio^2, read by ``pinocchio.loadRotorParameters``).
+    motor_inertia [kg m^2] (reflected to the joint), motor_damping [N m s/rad], torque_limit
+    [N m]: one value for every actuator or ``{joint: value}``; they beat the SRDF, which beats
+    the URDF (``<biped_opt:actuator>``, ``<transmission>``, ``<limit effort>``); see
+    :mod:`biped_opt.model.actuators` for the full order.
     mirrored_inertia: require mirrored link inertias on the two legs (see
     :func:`biped_opt.model.validation.check_robot`; off only for a slightly asymmetric robot).
     Invalid robots (:mod:`biped_opt.model.validation`) raise a RobotDescriptionError subclass.
@@ -141,7 +148,8 @@ def load_robot(
         frame_names.update((loops[-1].frame_a, loops[-1].frame_b))
 
     # -- actuators
-    actuated, actuators = _actuators(model, desc, locked, motor_inertia, motor_damping, path)
+    overrides = ActuatorOverrides(torque_limit, motor_inertia, motor_damping)
+    actuated, actuators = resolve_actuators(model, desc, locked, overrides, srdf, path)
     actuated_v = np.array([model.joints[model.getJointId(j)].idx_v for j in actuated], dtype=int)
     passive = tuple(n for n in joint_names if n not in BASE_JOINTS and n not in set(actuated))
 
@@ -341,48 +349,6 @@ def _add_loop_frames(
         child_link=c.child_link,
         axis=c.axis.copy(),
     )
-
-
-def _actuators(
-    model: pin.Model,
-    desc: ux.UrdfDescription,
-    locked: list[str],
-    inertia: float,
-    damping: float,
-    path: Path,
-) -> tuple[list[str], list[ActuatorSpec]]:
-    """Actuated joints in v order with their data (URDF extension, else effort limit > 0)."""
-    moving = [model.names[j] for j in range(1, model.njoints) if model.names[j] not in BASE_JOINTS]
-    effort = {n: float(model.effortLimit[model.joints[model.getJointId(n)].idx_v]) for n in moving}
-    specs: dict[str, ActuatorSpec] = {}
-    if desc.actuators:
-        for a in desc.actuators:
-            if a.joint in locked:
-                continue
-            if a.joint not in moving:
-                raise RobotDescriptionError(
-                    f"{path}: <biped_opt:actuator joint={a.joint!r}> names a joint that does not "
-                    f"move (fixed or base); movable joints: {', '.join(moving)}"
-                )
-            limit = effort[a.joint] if a.torque_limit is None else a.torque_limit
-            values = (
-                limit,
-                inertia if a.motor_inertia is None else a.motor_inertia,
-                damping if a.motor_damping is None else a.motor_damping,
-            )
-            if any(v < 0 or not math.isfinite(v) for v in values) or limit <= 0:
-                raise RobotDescriptionError(
-                    f"{path}: actuator of {a.joint!r} has torque_limit={values[0]}, "
-                    f"motor_inertia={values[1]}, motor_damping={values[2]}; valid: torque limit "
-                    "> 0, inertia and damping >= 0, all finite"
-                )
-            specs[a.joint] = ActuatorSpec(a.joint, *values)
-    else:
-        for n in moving:
-            if effort[n] > 0.0:
-                specs[n] = ActuatorSpec(n, effort[n], inertia, damping)
-    order = [n for n in moving if n in specs]
-    return order, [specs[n] for n in order]
 
 
 # ----------------------------------------------------------------------------------- feet

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -19,13 +20,15 @@ class ActuatorSpec:
     """Actuator data of one actuated joint.
 
     torque_limit [N m] (symmetric: |u| <= torque_limit), motor_inertia [kg m^2] (rotor inertia
-    reflected to the joint), motor_damping [N m s/rad] (viscous, eq. (2) and (3)).
+    reflected to the joint), motor_damping [N m s/rad] (viscous, eq. (2) and (3)).  sources:
+    where each of the three values came from (see :mod:`biped_opt.model.actuators`).
     """
 
     joint: str
     torque_limit: float
     motor_inertia: float
     motor_damping: float
+    sources: Mapping[str, str] = field(default_factory=dict, compare=False)
 
 
 @dataclass(frozen=True)

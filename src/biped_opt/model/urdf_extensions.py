@@ -8,8 +8,11 @@ Extensions (all ignored by standard URDF parsers such as urdfdom and yourdfpy):
     ``<child link=..>``, ``<child_origin ..>``, ``<child_axis ..>``.  A plain ``<axis>`` child is
     accepted for both axes, and ``<origin>`` nested inside ``<parent>``/``<child>`` too.
 ``<biped_opt:actuator joint=".." torque_limit=".." motor_inertia=".." motor_damping=".."/>``
-    Actuator data of an actuated joint: [N m], [kg m^2], [N m s/rad].  The namespace URI is
-    :data:`NAMESPACE`; the element is also recognised without a namespace prefix.
+    Actuator data of an actuated joint: [N m], [kg m^2] (reflected to the joint), [N m s/rad].
+    Instead of ``motor_inertia``, ``rotor_inertia=".."`` [kg m^2] with ``gear_ratio=".."`` (or
+    the joint's ``<transmission>`` reduction) gives the reflected inertia rotor x ratio^2 (see
+    :mod:`biped_opt.model.actuators`).  The namespace URI is :data:`NAMESPACE`; the element is
+    also recognised without a namespace prefix.
 ``<biped_opt:reference joint=".." position=".."/>``
     Nominal position [rad] or [m] of a joint in the standing reference posture.
 """
@@ -62,6 +65,8 @@ class ActuatorElement:
     torque_limit: float | None
     motor_inertia: float | None
     motor_damping: float | None
+    rotor_inertia: float | None = None
+    gear_ratio: float | None = None
 
 
 @dataclass
@@ -182,6 +187,8 @@ def parse_urdf_text(text: str, path: Path | None = None) -> UrdfDescription:
                     torque_limit=_float_attr(e, "torque_limit", what),
                     motor_inertia=_float_attr(e, "motor_inertia", what),
                     motor_damping=_float_attr(e, "motor_damping", what),
+                    rotor_inertia=_float_attr(e, "rotor_inertia", what),
+                    gear_ratio=_float_attr(e, "gear_ratio", what),
                 )
             )
         elif _is_ext(e, "reference"):

@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from biped_opt.errors import ProblemDefinitionError, SolverError
+from biped_opt.ocp import progress
 from biped_opt.ocp.solution import PhaseTrajectory, Solution, Status, Timings
 from biped_opt.ocp.transcription import NLP, Block
 
@@ -245,6 +246,9 @@ def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
         "record_time": True,
         "error_on_fail": False,
         "expand": bool(options.expand),
+        "iteration_callback": progress.iteration_callback(
+            nlp.n_w, nlp.n_g, nlp.c.numel() + nlp.n_g
+        ),
     }
     dkey = (structure, bool(options.expand), options.hessian)
     derivatives = _CACHES.derivatives.get(dkey)
@@ -256,6 +260,7 @@ def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
         opts.update(derivatives)
     else:
         source = "generated"
+        progress.note(f"creating the IPOPT solver of a new NLP ({nlp.n_w} variables)")
     d = type(nlp.w).sym("row_scale", nlp.n_g)
     problem = {"x": nlp.w, "p": ca.vertcat(nlp.c, d), "f": nlp.f, "g": nlp.g * d}
     try:
@@ -473,8 +478,10 @@ def solve(
     if warm:
         args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0) / scale)
     t0 = time.perf_counter()
+    label = f"{'warm' if warm else 'cold'}, {options.mu_strategy}"
     try:
-        res = solver(**args)
+        with progress.observing(label, nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg, scale):
+            res = solver(**args)
     except RuntimeError as exc:  # evaluation error inside the solve: report, do not raise
         wall = time.perf_counter() - t0
         return _solution(

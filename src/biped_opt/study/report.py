@@ -530,6 +530,11 @@ def write_report(
         "",
         "## Headline numbers beside the paper's",
         "",
+        "CoT here is the paper's objective, eq. (7) of \"Analysis of series elasticity in "
+        'locomotion of a planar bipedal robot": int ||u||^2 dt / (m g L) [N m s], the number '
+        "the paper compares; the dimensionless mechanical CoT (positive actuator work / (m g L)) "
+        "is shown beside it in the case table, for comparison with published values.",
+        "",
         "| quantity | this study | paper | note |",
         "| --- | --- | --- | --- |",
     ]
@@ -560,9 +565,9 @@ def write_report(
         "",
         "## Cases",
         "",
-        "| case | status | CoT | k [N m/rad] | K_zz mean [N/m] | iterations | solve time [s] "
-        "| resim drift (local) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| case | status | CoT eq. (7) [N m s] | mechanical CoT [-] | k [N m/rad] "
+        "| K_zz mean [N/m] | iterations | solve time [s] | resim drift (local) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in table.rows:
         rec = records.get(r["case_id"], {})
@@ -573,7 +578,8 @@ def write_report(
             else "—"
         )
         lines.append(
-            f"| {r['case_id']} | {r['status']} | {_fmt(r['cot'], 4)} | {ks} | "
+            f"| {r['case_id']} | {r['status']} | {_fmt(r['cot'], 4)} | "
+            f"{_fmt(r.get('mechanical_cot'), 3)} | {ks} | "
             f"{_fmt(r.get('kzz_mean'), 4)} | {_fmt(r.get('iterations'))} | "
             f"{_fmt(r.get('solve_time_s'), 3)} | {_fmt(rec.get('resim_drift_local'), 2)} |"
         )

@@ -63,6 +63,8 @@ class StudySettings:
         feet: ``--foot`` option strings (``"left=FRAME[,heel=H,toe=T]"``); empty: defaults.
         pairs: ``--pair`` option strings (``"JOINT_A:JOINT_B"``); empty: derived from names.
         sagittal: lock the joints that leave the x-z plane (None: loader default).
+        srdf: SRDF with ``<rotor_params>`` (None: none); motor_inertia, motor_damping,
+            torque_limit: ``--motor-inertia`` ... option strings (``"VALUE"``, ``"JOINT=VALUE"``).
         intervals: collocation intervals of (first phase, second phase); None: the gait
             defaults (walk (24, 8), run (6, 30)).
         degree: collocation polynomial degree c.
@@ -79,6 +81,10 @@ class StudySettings:
     feet: tuple[str, ...] = ()
     pairs: tuple[str, ...] = ()
     sagittal: bool | None = None
+    srdf: str | None = None
+    motor_inertia: tuple[str, ...] = ()
+    motor_damping: tuple[str, ...] = ()
+    torque_limit: tuple[str, ...] = ()
     intervals: tuple[int, int] | None = None
     degree: int = 3
     max_iter: int = 1500
@@ -92,6 +98,8 @@ class StudySettings:
     def __post_init__(self) -> None:
         object.__setattr__(self, "feet", tuple(self.feet))
         object.__setattr__(self, "pairs", tuple(self.pairs))
+        for name in _ACTUATOR_OPTIONS:
+            object.__setattr__(self, name, tuple(getattr(self, name)))
         if self.intervals is not None:
             iv = tuple(int(n) for n in self.intervals)
             if len(iv) != 2 or min(iv) < 1:
@@ -130,7 +138,12 @@ class StudySettings:
             d["intervals"] = tuple(d["intervals"])
         d["feet"] = tuple(d.get("feet") or ())
         d["pairs"] = tuple(d.get("pairs") or ())
+        for name in _ACTUATOR_OPTIONS:
+            d[name] = tuple(d.get(name) or ())
         return cls(**d)
+
+
+_ACTUATOR_OPTIONS = ("motor_inertia", "motor_damping", "torque_limit")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -141,12 +154,19 @@ _ROBOTS: dict[tuple, Any] = {}
 
 def load_study_robot(robot: str, settings: StudySettings):
     """The robot ``robot`` loaded with the settings' feet/pairs/sagittal options, cached."""
-    key = (robot, settings.feet, settings.pairs, settings.sagittal)
+    actuators = tuple(getattr(settings, name) for name in _ACTUATOR_OPTIONS)
+    key = (robot, settings.feet, settings.pairs, settings.sagittal, settings.srdf, actuators)
     if key not in _ROBOTS:
         from biped_opt.model.cli_options import robot_arguments
         from biped_opt.model.loader import load_robot
 
-        kwargs = robot_arguments(list(settings.feet), list(settings.pairs), settings.sagittal)
+        kwargs = robot_arguments(
+            list(settings.feet),
+            list(settings.pairs),
+            settings.sagittal,
+            settings.srdf,
+            *(list(a) for a in actuators),
+        )
         _ROBOTS[key] = load_robot(robot, **kwargs)
     return _ROBOTS[key]
 
@@ -158,6 +178,7 @@ _RECORD_KEYS = (
     "status",
     "ipopt_status",
     "cot",
+    "mechanical_cot",
     "stiffness",
     "iterations",
     "solve_time_s",

@@ -4,7 +4,9 @@ Rows are built from the case records written by the sweep engine (``<out>/cases/
 A record is a JSON object with at least ``status``; the engine adds the case fields.  Fields read
 here (all optional but ``status``):
 
-- ``cot``: cost of transport [-];
+- ``cot``: the cost of transport of the paper's eq. (7), ``int ||u||^2 dt / (m g L)`` [N m s];
+- ``mechanical_cot``: the dimensionless mechanical cost of transport, positive actuator work
+  / (m g L) [-] (:mod:`biped_opt.gaits.metrics`);
 - ``stiffness``: joint stiffnesses [N m/rad], a list (names in ``joint_names``) or a mapping
   joint name -> value; ``None`` for rigid actuation.  Column ``k_<joint>`` (``k_<i>`` when a list
   comes without names);
@@ -43,6 +45,7 @@ LEADING_COLUMNS: tuple[str, ...] = (
     "clearance",
     "status",
     "cot",
+    "mechanical_cot",
 )
 TRAILING_COLUMNS: tuple[str, ...] = (
     "kzz_mean",
@@ -53,7 +56,16 @@ TRAILING_COLUMNS: tuple[str, ...] = (
     "warm_start_from",
     "cold_retry",
 )
-_FLOAT_COLUMNS = {"speed", "clearance", "cot", "kzz_mean", "kzz_min", "kzz_max", "solve_time_s"}
+_FLOAT_COLUMNS = {
+    "speed",
+    "clearance",
+    "cot",
+    "mechanical_cot",
+    "kzz_mean",
+    "kzz_min",
+    "kzz_max",
+    "solve_time_s",
+}
 _INT_COLUMNS = {"iterations"}
 _BOOL_COLUMNS = {"cold_retry"}
 
@@ -129,6 +141,7 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
         "clearance": case.clearance,
         "status": status,
         "cot": _float_or_none(record.get("cot")),
+        "mechanical_cot": _float_or_none(record.get("mechanical_cot")),
     }
     row.update(_stiffness_columns(record))
     row.update(_kzz(record))

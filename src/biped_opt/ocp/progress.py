@@ -1,0 +1,187 @@
+"""Progress lines of IPOPT solves: stage, iteration, objective, constraint violation.
+
+Every solver made by :func:`biped_opt.ocp.solve` carries an IPOPT iteration callback (a
+``casadi.Callback`` given as nlpsol's ``iteration_callback``, one per problem size).  It does
+nothing unless a :class:`ProgressPrinter` is active in the calling thread::
+
+    with reporting(ProgressPrinter()):        # lines on stderr, at most one a second
+        solve_gait(robot, request)
+
+Each IPOPT call inside the block is a numbered stage; a line shows the stage, the iteration
+within it, the objective and the largest constraint violation of the current iterate (bounds on
+the variables and on the constraints, unscaled).  The creation of a new solver (the derivative
+generation, seconds to a minute) is announced by a line of its own.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import TextIO
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["ProgressPrinter", "iteration_callback", "note", "observing", "reporting"]
+
+
+class ProgressPrinter:
+    """Writes progress lines to ``stream`` at most once every ``interval`` [s].
+
+    ``clock`` returns seconds (a monotonic clock by default)."""
+
+    def __init__(
+        self,
+        stream: TextIO | None = None,
+        interval: float = 1.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.interval = float(interval)
+        self.clock = clock
+        self.t0 = clock()
+        self.stage = 0
+        self.label = ""
+        self.lines = 0
+        self._last: float | None = None
+
+    def start(self, label: str) -> None:
+        """A new IPOPT call begins (``label``: e.g. "cold, adaptive")."""
+        self.stage += 1
+        self.label = label
+
+    def note(self, text: str) -> None:
+        """A line about work without iterations (always printed)."""
+        now = self.clock()
+        self._last = now
+        self.lines += 1
+        print(f"[{now - self.t0:7.1f} s] {text} ...", file=self.stream, flush=True)
+
+    def iteration(self, k: int, objective: float, violation: float) -> None:
+        """Iteration ``k`` of the current call; printed when ``interval`` has passed."""
+        now = self.clock()
+        if self._last is not None and now - self._last < self.interval:
+            return
+        self._last = now
+        self.lines += 1
+        print(
+            f"[{now - self.t0:7.1f} s] stage {self.stage} ({self.label}) iteration {k:4d}  "
+            f"objective {objective:.6e}  constraint violation {violation:.2e}",
+            file=self.stream,
+            flush=True,
+        )
+
+
+@dataclass
+class _Observation:
+    """Bounds of the running IPOPT call, to measure the violation of an iterate."""
+
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    scale: np.ndarray
+    iteration: int = field(default=0)
+
+    def violation(self, x: np.ndarray, g: np.ndarray) -> float:
+        gs = g / self.scale
+        parts = [self.lbx - x, x - self.ubx, self.lbg - gs, gs - self.ubg, np.zeros(1)]
+        return float(max(np.max(p) for p in parts if p.size))
+
+
+class _State(threading.local):
+    def __init__(self) -> None:
+        self.printer: ProgressPrinter | None = None
+        self.observation: _Observation | None = None
+
+
+_STATE = _State()
+
+
+@contextlib.contextmanager
+def reporting(printer: ProgressPrinter | None) -> Iterator[ProgressPrinter | None]:
+    """Make ``printer`` receive the IPOPT iterations of this thread inside the block."""
+    previous = _STATE.printer
+    _STATE.printer = printer
+    try:
+        yield printer
+    finally:
+        _STATE.printer = previous
+
+
+def note(text: str) -> None:
+    """Tell the active printer (if any) about work without iterations, e.g. derivatives."""
+    if _STATE.printer is not None:
+        _STATE.printer.note(text)
+
+
+@contextlib.contextmanager
+def observing(label: str, lbx, ubx, lbg, ubg, scale) -> Iterator[None]:
+    """Around one IPOPT call: a new stage of the active printer (none: does nothing).
+
+    ``lbg``/``ubg`` are the unscaled constraint bounds and ``scale`` the row scaling of the g
+    the solver sees (``g_solver = scale * g``)."""
+    printer = _STATE.printer
+    if printer is None:
+        yield
+        return
+    printer.start(label)
+    _STATE.observation = _Observation(
+        *(np.asarray(a, dtype=float).reshape(-1) for a in (lbx, ubx, lbg, ubg, scale))
+    )
+    try:
+        yield
+    finally:
+        _STATE.observation = None
+
+
+class _IterationCallback(ca.Callback):
+    """nlpsol iteration callback: forwards (iteration, f, violation) to the active printer."""
+
+    def __init__(self, n_x: int, n_g: int, n_p: int) -> None:
+        ca.Callback.__init__(self)
+        self.sizes = {"x": n_x, "lam_x": n_x, "g": n_g, "lam_g": n_g, "f": 1, "lam_p": n_p}
+        self.construct(f"progress_{n_x}_{n_g}_{n_p}", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.sizes[ca.nlpsol_out(i)], 1)
+
+    def eval(self, arg):
+        printer, obs = _STATE.printer, _STATE.observation
+        if printer is not None and obs is not None:
+            names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
+            values = dict(zip(names, arg, strict=True))
+            x = np.asarray(values["x"], dtype=float).reshape(-1)
+            g = np.asarray(values["g"], dtype=float).reshape(-1)
+            printer.iteration(obs.iteration, float(values["f"]), obs.violation(x, g))
+            obs.iteration += 1
+        return [0]
+
+
+_CALLBACKS: dict[tuple[int, int, int], _IterationCallback] = {}
+_LOCK = threading.Lock()
+
+
+def iteration_callback(n_x: int, n_g: int, n_p: int) -> ca.Function:
+    """The iteration callback of nlpsols with these sizes (kept alive here, shared)."""
+    key = (int(n_x), int(n_g), int(n_p))
+    with _LOCK:
+        if key not in _CALLBACKS:
+            _CALLBACKS[key] = _IterationCallback(*key)
+        return _CALLBACKS[key]
