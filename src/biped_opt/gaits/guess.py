@@ -271,42 +271,33 @@ def _lower_soft_phase(gp_rigid, traj, k: np.ndarray):
 
 
 def lift_across_actuations(gp, seed):
-    """A seed of the other actuation, lifted into ``gp``'s state layout (a new Solution).
+    """Seed ``gp`` with a result of the other actuation (or return a seed of its own).
 
     rigid seed, soft ``gp``: the lift of :func:`soft_guess_from_rigid` (springs carry the
     link-side part of the rigid torque, k = the problem's stiffness guess); soft seed, rigid
     ``gp``: the motor states are dropped and the rigid torque is the spring torque plus the
-    motor damping and inertia terms, ``u = K (theta - chi) + B v + S tau_rotor``.  The result
-    has the seed's mesh; :func:`biped_opt.ocp.solver.guess_from_solution` resamples it onto
-    ``gp``'s.
+    motor damping and inertia terms, ``u = K (theta - chi) + B v + S tau_rotor``.
+
+    Returns:
+        ``seed`` itself when it has ``gp``'s actuation; None when the seed has ``gp``'s mesh and
+        the lifted trajectories were written into ``gp.nlp.guess`` (for a rigid seed by
+        :func:`soft_guess_from_rigid` itself, as the solver seeds soft gaits); otherwise a new
+        Solution on the seed's mesh, which :func:`biped_opt.ocp.solver.guess_from_solution`
+        resamples onto ``gp``'s.
 
     Raises ProblemDefinitionError when the seed is not a half cycle of the same robot and gait
     (its phases, joints and actuators must match ``gp``'s).
     """
     import copy
 
-    from biped_opt.errors import ProblemDefinitionError
-
-    robot = gp.robot
-    nq, na = robot.model.nq, robot.na
-    sizes = {2 * nq: "rigid", 2 * nq + 2 * na: "soft"}
-    names = [ph.name for ph in gp.phases]
-    if sorted(seed.phases) != sorted(names):
-        raise ProblemDefinitionError(
-            f"warm start has phases {sorted(seed.phases)}; this {gp.stride.gait.value} problem "
-            f"has {names}: a warm start must be a result of the same gait"
-        )
-    widths = {tr.x.shape[1] for tr in seed.phases.values()}
-    kind = sizes.get(next(iter(widths))) if len(widths) == 1 else None
-    if kind is None:
-        raise ProblemDefinitionError(
-            f"warm start has {sorted(widths)} states; {robot.name!r} has {2 * nq} (rigid) or "
-            f"{2 * nq + 2 * na} (soft): a warm start must be a result of the same robot "
-            f"({nq} coordinates, {na} actuators)"
-        )
+    kind = _seed_actuation(gp, seed)
     target = "soft" if gp.actuation_model.is_elastic else "rigid"
     if kind == target:
         return seed
+    same_mesh = _same_mesh(gp, seed)
+    if target == "soft" and same_mesh:
+        soft_guess_from_rigid(gp, seed)
+        return None
     lifted = copy.deepcopy(seed)
     if target == "soft":
         _, k_param, k = _stiffness_guess(gp, None)
@@ -320,4 +311,64 @@ def lift_across_actuations(gp, seed):
         lifted.parameters = {}
     lifted.signature = []
     lifted.lam_x = lifted.lam_g = None
+    if same_mesh:
+        _write_guess(gp, lifted)
+        return None
     return lifted
+
+
+def _seed_actuation(gp, seed) -> str:
+    """The seed's actuation (``"rigid"`` or ``"soft"``) from its state size; a
+    ProblemDefinitionError if it is neither or its phases are not ``gp``'s."""
+    from biped_opt.errors import ProblemDefinitionError
+
+    robot = gp.robot
+    nq, na = robot.model.nq, robot.na
+    names = [ph.name for ph in gp.phases]
+    if sorted(seed.phases) != sorted(names):
+        raise ProblemDefinitionError(
+            f"warm start has phases {sorted(seed.phases)}; this {gp.stride.gait.value} problem "
+            f"has {names}: a warm start must be a result of the same gait"
+        )
+    widths = sorted({tr.x.shape[1] for tr in seed.phases.values()})
+    sizes = {2 * nq: "rigid", 2 * nq + 2 * na: "soft"}
+    kind = sizes.get(widths[0]) if len(widths) == 1 else None
+    if kind is None:
+        raise ProblemDefinitionError(
+            f"warm start has states of size {widths}; {robot.name!r} has {2 * nq} (rigid) or "
+            f"{2 * nq + 2 * na} (soft): a warm start must be a result of the same robot "
+            f"({nq} coordinates, {na} actuators)"
+        )
+    return kind
+
+
+def _same_mesh(gp, seed) -> bool:
+    """True when every phase of ``seed`` has ``gp``'s intervals, degree and scheme."""
+    from biped_opt.ocp import Block
+
+    nlp = gp.nlp
+    return all(
+        seed.phases[ph.name].intervals == nlp.variables(ph, Block.U).indices.shape[0]
+        and seed.phases[ph.name].degree == int(nlp.method.degree)
+        and seed.phases[ph.name].scheme == nlp.method.scheme.value
+        for ph in gp.phases
+    )
+
+
+def _write_guess(gp, seed) -> None:
+    """Write a solution of ``gp``'s mesh and layout into ``gp.nlp.guess`` block by block."""
+    from biped_opt.ocp import Block
+
+    nlp = gp.nlp
+    for phase in gp.phases:
+        tr = seed.phases[phase.name]
+        for block, values in ((Block.X, tr.x), (Block.XC, tr.xc), (Block.U, tr.u), (Block.Z, tr.z)):
+            nlp.guess[nlp.variables(phase, block).indices] = values
+        dur = nlp.phase_layout(phase).duration
+        if dur is not None:
+            nlp.guess[dur.indices] = seed.durations[phase.name]
+    for name, value in seed.impulses.items():
+        nlp.guess[nlp.variables(name, Block.IMPULSE).indices] = value
+    for prm in gp.problem.parameters:
+        if prm.name in seed.parameters:
+            nlp.guess[nlp.variables(prm, Block.PARAMETER).indices] = seed.parameters[prm.name]

@@ -83,11 +83,12 @@ def solve_gait(
     )
     build_s = time.perf_counter() - t_start
     seed = warm_start.solution if isinstance(warm_start, GaitResult) else warm_start
+    warm_started = seed is not None
     if seed is not None:  # a result of the other actuation is lifted into this one's states
-        seed = lift_across_actuations(gp, seed)
+        seed = lift_across_actuations(gp, seed)  # None: written into gp.nlp.guess (same mesh)
     homotopy = None
     stages: list[dict] = []
-    if seed is None and gp.actuation is ActuationKind.SOFT:
+    if not warm_started and gp.actuation is ActuationKind.SOFT:
         rigid = build_gait(robot, request.gait, "rigid", request.speed, request.clearance, options)
         rigid_sol = staged_solve(rigid, solver, stages=[])
         homotopy = {
@@ -109,7 +110,7 @@ def solve_gait(
     meta["wall_time_s"] = time.perf_counter() - t_start
     if homotopy is not None:
         meta["homotopy"] = homotopy
-    meta["warm_started"] = seed is not None
+    meta["warm_started"] = warm_started
     meta["stages"] = stages
     switch = [st for st in stages if st["stage"] == "switch time result"]
     meta["switch_time_gradient"] = switch[-1]["switch_gradient"] if switch else None

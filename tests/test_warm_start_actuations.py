@@ -1,0 +1,83 @@
+"""Warm starts across actuations: the rigid -> soft lift and the soft -> rigid lowering."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from biped_opt import load_robot
+from biped_opt.errors import ProblemDefinitionError
+from biped_opt.gaits.builder import GaitOptions, build_gait
+from biped_opt.gaits.guess import lift_across_actuations, soft_guess_from_rigid
+from biped_opt.gaits.solve import DEFAULT_SOLVER, staged_solve
+from biped_opt.ocp import Scheme
+
+ARGS = {
+    "feet": [("left", "foot_a"), ("right", "foot_b")],
+    "joint_pairs": [("hip_a", "hip_b"), ("knee_a", "knee_b")],
+    "motor_inertia": 0.01,
+    "motor_damping": 0.05,
+}
+MESH = GaitOptions(intervals=(6, 3), scheme=Scheme.LEGENDRE)
+OTHER = GaitOptions(intervals=(8, 4), scheme=Scheme.LEGENDRE)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("pointfoot_biped", **ARGS)
+
+
+@pytest.fixture(scope="module")
+def rigid_solution(robot):
+    gp = build_gait(robot, "walk", "rigid", 0.4, 0.01, MESH)
+    return staged_solve(gp, DEFAULT_SOLVER, stages=[])
+
+
+def test_same_mesh_lift_is_the_solvers_own_seed(robot, rigid_solution):
+    internal = build_gait(robot, "walk", "soft", 0.4, 0.01, MESH)
+    soft_guess_from_rigid(internal, rigid_solution)
+    lifted = build_gait(robot, "walk", "soft", 0.4, 0.01, MESH)
+    assert lift_across_actuations(lifted, rigid_solution) is None
+    np.testing.assert_array_equal(lifted.nlp.guess, internal.nlp.guess)
+
+
+def test_lift_then_lower_gives_back_the_rigid_gait(robot, rigid_solution):
+    """On a Legendre mesh (no collocation point on the interval ends) lowering the lifted soft
+    trajectories gives the rigid controls back: u = K (theta - chi) + B v + S tau_rotor undoes
+    tau = u - B v - S tau_rotor at every collocation point."""
+    soft_other = build_gait(robot, "walk", "soft", 0.4, 0.01, OTHER)
+    soft = lift_across_actuations(soft_other, rigid_solution)  # another mesh: a Solution
+    na, nq = robot.na, robot.nq
+    for name, tr in soft.phases.items():
+        assert (
+            tr.x.shape[1] == 2 * nq + 2 * na
+            and tr.intervals == rigid_solution.phases[name].intervals
+        )
+    assert soft.parameters["stiffness"].size == 2
+    rigid_other = build_gait(robot, "walk", "rigid", 0.4, 0.01, OTHER)
+    back = lift_across_actuations(rigid_other, soft)
+    for name, tr in back.phases.items():
+        ref = rigid_solution.phases[name]
+        np.testing.assert_array_equal(tr.x, ref.x)
+        np.testing.assert_array_equal(tr.xc, ref.xc)
+        np.testing.assert_allclose(tr.u, ref.u, rtol=0, atol=1e-9 * np.max(np.abs(ref.u)))
+    assert back.parameters == {}
+
+
+def test_a_seed_of_its_own_actuation_is_returned_as_is(robot, rigid_solution):
+    gp = build_gait(robot, "walk", "rigid", 0.4, 0.01, OTHER)
+    assert lift_across_actuations(gp, rigid_solution) is rigid_solution
+
+
+def test_seeds_of_another_gait_or_robot_are_refused(robot, rigid_solution):
+    run = build_gait(robot, "run", "soft", 0.4, 0.01, GaitOptions(intervals=(4, 6)))
+    with pytest.raises(ProblemDefinitionError, match="must be a result of the same gait"):
+        lift_across_actuations(run, rigid_solution)
+    other = copy.deepcopy(rigid_solution)
+    for tr in other.phases.values():
+        tr.x, tr.xc = tr.x[:, 1:], tr.xc[..., 1:]
+    walk = build_gait(robot, "walk", "soft", 0.4, 0.01, MESH)
+    with pytest.raises(ProblemDefinitionError, match=r"same robot \(7 coordinates, 4 actuators\)"):
+        lift_across_actuations(walk, other)
