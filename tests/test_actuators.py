@@ -61,9 +61,9 @@ def test_packaged_srdf_and_precedence_of_options():
         POINTFOOT,
         **ARGS,
         srdf=POINTFOOT_SRDF,
-        motor_inertia={"hip_a": 0.03},
+        motor_inertia={"hip_a": 0.03, "hip_b": 0.03},
         motor_damping=0.2,
-        torque_limit={COMMON: 8.0, "knee_b": 9.0},
+        torque_limit={COMMON: 8.0, "knee_a": 9.0, "knee_b": 9.0},
     )
     spec = {a.joint: a for a in robot.actuators}
     assert spec["hip_a"].motor_inertia == 0.03  # option beats the SRDF
@@ -71,7 +71,7 @@ def test_packaged_srdf_and_precedence_of_options():
     assert spec["knee_a"].motor_inertia == pytest.approx(4e-6 * 50**2)  # the SRDF
     assert "rotor 4e-06 x gear 50^2" in spec["knee_a"].sources["motor_inertia"]
     assert all(a.motor_damping == 0.2 for a in robot.actuators)
-    assert [spec[j].torque_limit for j in ("hip_a", "knee_a", "hip_b", "knee_b")] == [8, 8, 8, 9]
+    assert [spec[j].torque_limit for j in ("hip_a", "knee_a", "hip_b", "knee_b")] == [8, 9, 8, 9]
     plain = load_robot(POINTFOOT, **ARGS)
     assert all(a.motor_inertia == 0.0 for a in plain.actuators)
     assert all(a.torque_limit == 10.0 for a in plain.actuators)  # <limit effort>
@@ -96,7 +96,7 @@ def test_rotor_inertia_with_transmission_reduction(tmp_path):
   <biped_opt:actuator xmlns:biped_opt="urn:biped_opt:urdf-extensions:1" joint="hip_b"
       rotor_inertia="1e-5"/>
   <biped_opt:actuator xmlns:biped_opt="urn:biped_opt:urdf-extensions:1" joint="knee_a"
-      rotor_inertia="1e-5" gear_ratio="20" motor_damping="0.1"/>
+      rotor_inertia="1e-5" gear_ratio="20" motor_damping="0.1" torque_limit="7"/>
   <biped_opt:actuator xmlns:biped_opt="urn:biped_opt:urdf-extensions:1" joint="knee_b"
       motor_inertia="0.004" motor_damping="0.1" torque_limit="7"/>"""
     path = tmp_path / "with_transmissions.urdf"

@@ -104,11 +104,9 @@ def run(args: argparse.Namespace) -> int:
     from biped_opt.results import GaitResult
 
     robot = load_robot_from_args(args)
-    out = check_output_folder(args.out or default_out(args))
     if args.actuation == "soft":
         require_motor_inertia(robot)
-    elif zero_inertia_warning(robot):
-        print(zero_inertia_warning(robot), file=sys.stderr)
+    out = check_output_folder(args.out or default_out(args))
     options = GaitOptions(
         intervals=intervals_from_args(args),
         degree=args.degree,
@@ -120,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
         # the robot must match; the actuation may differ (lift_across_actuations)
         check_warm_start(warm.meta, robot, str(args.warm_start))
     request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
+    if zero_inertia_warning(robot):  # once the inputs are known to be valid
+        print(zero_inertia_warning(robot), file=sys.stderr)
     if not args.quiet:
         print(
             f"solving {args.gait} ({args.actuation}) of {robot.name} at {args.speed} m/s, "
