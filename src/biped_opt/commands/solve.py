@@ -11,8 +11,10 @@ values.  Speed and step length follow the stride law eq. (14); the switching tim
 Soft actuation optimises one stiffness per joint pair and needs a positive motor inertia on
 every actuator (--motor-inertia, --srdf or the URDF).  Without --warm-start a soft gait is
 seeded by the rigid gait of the same stride; --warm-start takes a result of either actuation.
-Unless --no-refine (or --no-verify) is given, the mesh is refined until no stiffness sits on a
-mesh-derived cap and the re-simulation drift is <= 1e-3 (biped_opt.gaits.refine).
+With --refine the mesh is refined until no stiffness sits on a mesh-derived cap and the
+re-simulation drift is <= 1e-3 (biped_opt.gaits.refine; minutes for a soft gait); without it the
+verdict names a stiffness that sits on such a cap (then the stiffness and the cost depend on
+the mesh).  `biped-opt study` refines by default.
 
 Progress lines (stage, iteration, objective, constraint violation) go to stderr, at most one a
 second (--quiet: none).  The last line is the verdict: optimal/acceptable/failed, verified or
@@ -80,10 +82,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-verify", action="store_true", help="skip the numeric re-simulation check"
     )
     parser.add_argument(
-        "--no-refine",
-        action="store_true",
-        help="solve on the given mesh only (default: refine the mesh until no stiffness sits on "
-        "a mesh-derived cap and the re-simulation drift is <= 1e-3)",
+        "--refine",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="refine the mesh until no stiffness sits on a mesh-derived cap and the "
+        "re-simulation drift is <= 1e-3 (default: solve on the given mesh only)",
     )
     parser.add_argument(
         "--quiet", action="store_true", help="no progress lines (the summary stays)"
@@ -129,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         )
     solver = replace(DEFAULT_SOLVER, max_iter=args.max_iter)
     with reporting(None if args.quiet else ProgressPrinter()):
-        if args.no_refine or args.no_verify:
+        if not args.refine or args.no_verify:
             result = solve_gait(
                 robot, request, options, solver, warm_start=warm, verify=not args.no_verify
             )
