@@ -45,7 +45,7 @@ def _feasible(sol):
 
 @pytest.fixture(scope="module")
 def coarse(robot):
-    gp = build_gait(robot, "walk", "rigid", SPEED, CLEARANCE, GaitOptions(intervals=(10, 4)))
+    gp = build_gait(robot, "walk", "rigid", SPEED, CLEARANCE, GaitOptions(intervals=(12, 5)))
     sol = solve(gp.nlp, FEASIBLE)
     _feasible(sol)
     return gp, sol, verify_gait(gp, sol)
@@ -53,7 +53,7 @@ def coarse(robot):
 
 @pytest.fixture(scope="module")
 def fine(robot, coarse):
-    gp = build_gait(robot, "walk", "rigid", SPEED, CLEARANCE, GaitOptions(intervals=(20, 8)))
+    gp = build_gait(robot, "walk", "rigid", SPEED, CLEARANCE, GaitOptions(intervals=(24, 10)))
     # started from the coarse solution: the same gait, resolved on the finer mesh
     sol = solve(gp.nlp, FEASIBLE, initial_guess=coarse[1])
     _feasible(sol)
@@ -132,7 +132,7 @@ def test_solved_gait_verifies(coarse):
     assert res["collocation_defect_max"] < 1e-6
     assert res["fine_defect_max"] < 0.2  # [N m] on 6 N m actuators, [m/s^2]
     assert res["fine_defect_rms"] < res["fine_defect_max"]
-    assert res["phases"][ph2]["fine_points"] == 4 * 8
+    assert res["phases"][ph2]["fine_points"] == 5 * 8
 
 
 def test_local_drift_and_defect_decrease_with_the_mesh(coarse, fine):
