@@ -9,7 +9,6 @@ exactly as a fresh solver would, against the analytic optimum.
 from __future__ import annotations
 
 import dataclasses
-import shutil
 
 import casadi as ca
 import numpy as np
@@ -27,9 +26,10 @@ from biped_opt.ocp import (
     solve,
     transcribe,
 )
-from biped_opt.ocp.solver import CACHE_ENV, cached_solver, clear_solver_cache
+from biped_opt.ocp.solver import CACHE_ENV, clear_solver_cache
 
 OPTS = SolverOptions(tol=1e-10, constr_viol_tol=1e-10)
+EXPANDED = dataclasses.replace(OPTS, derivatives="expanded")
 N = 12
 
 
@@ -98,24 +98,24 @@ def test_multiplier_step_rules_reach_the_exact_optimum(rule) -> None:
 
 
 def test_derivative_cache_on_disk(tmp_path, monkeypatch) -> None:
-    """A new process (here: emptied memory caches) loads the derivatives from
-    ``$BIPED_OPT_CACHE`` instead of generating them, and a damaged file is regenerated."""
+    """Expanded whole-NLP derivatives: a new process (here: emptied memory caches) loads them
+    from ``$BIPED_OPT_CACHE`` instead of generating them, and a damaged file is regenerated."""
     monkeypatch.setenv(CACHE_ENV, str(tmp_path))
     clear_solver_cache()
     a = _rest_to_rest(1.0, 1.0, 1.0, guess=1.0)
-    solve(a, OPTS)
+    solve(a, EXPANDED)
     assert a.solver_setup["source"] == "generated"
     files = sorted(tmp_path.glob("*.casadi"))
     assert len(files) == 3 and all(a.structure_key() in f.name for f in files)
     clear_solver_cache()
     b = _rest_to_rest(0.5, 2.0, 1.0, guess=1.0)
-    sb = solve(b, OPTS)
+    sb = solve(b, EXPANDED)
     assert b.solver_setup["source"] == "disk"
     assert sb.cost == pytest.approx(optimum(0.5, 2.0, 1.0), rel=1e-8)
     files[0].write_bytes(b"not a casadi function")
     clear_solver_cache()
     c = _rest_to_rest(0.5, 2.0, 1.0, guess=1.0)
-    sc = solve(c, OPTS)
+    sc = solve(c, EXPANDED)
     assert c.solver_setup["source"] == "generated"
     assert sc.cost == pytest.approx(sb.cost, rel=1e-10)
     ca.Function.load(str(files[0]))  # rewritten with a valid function
@@ -155,28 +155,3 @@ def test_shared_gait_solver_matches_a_fresh_one() -> None:
     assert shared.success and fresh.success
     assert shared.cost == pytest.approx(fresh.cost, rel=1e-8)
     np.testing.assert_allclose(shared.w, fresh.w, atol=1e-6)
-
-
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
-def test_compiled_solver_is_used_and_exact(tmp_path) -> None:
-    """The code-generation variant of the benchmark: the NLP compiled with gcc is what solve()
-    runs for each installed setting, it gives the exact optimum, and a second call loads the
-    library instead of compiling again."""
-    from biped_opt.bench import compiled_solver
-    from biped_opt.gaits.solve import stage_solver_options
-
-    clear_solver_cache()
-    nlp = _rest_to_rest(1.0, 1.0, 2.0, guess=1.0)
-    opts = dataclasses.replace(OPTS, mu_strategy="adaptive")
-    cold, info = compiled_solver(nlp, opts, cache_dir=tmp_path)
-    assert not info["hit"] and info["bytes"] > 0
-    for o in (opts, *(x for x in stage_solver_options(opts) if x is not None)):
-        assert cached_solver(nlp, o, False) is not None and cached_solver(nlp, o, True) is not None
-    assert cached_solver(nlp, opts, False) is cold
-    sol = solve(nlp, opts)
-    assert nlp.solver_setup["source"] == "memory"
-    assert sol.cost == pytest.approx(optimum(1.0, 1.0, 2.0), rel=1e-8)
-    clear_solver_cache()
-    _, again = compiled_solver(nlp, opts, cache_dir=tmp_path)
-    assert again["hit"]
-    clear_solver_cache()

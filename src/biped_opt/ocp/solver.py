@@ -16,6 +16,7 @@ import numpy as np
 
 from biped_opt.errors import ProblemDefinitionError, SolverError
 from biped_opt.ocp import progress
+from biped_opt.ocp.element_set import ElementSet
 from biped_opt.ocp.solution import PhaseTrajectory, Solution, Status, Timings
 from biped_opt.ocp.transcription import NLP, Block
 
@@ -54,6 +55,14 @@ class SolverOptions:
     The ``warm_start_*`` values are used only when :func:`solve` gets dual values to start
     from (IPOPT's ``warm_start_init_point``).
 
+    ``derivatives``: ``"elements"`` generates the derivatives per element of the NLP (one
+    collocation interval, one path-constraint point, ...) and maps them
+    (:mod:`biped_opt.ocp.structured`); ``"expanded"`` lets casadi differentiate the whole NLP
+    graph, expanded to SX when ``expand`` (the engine before the element derivatives; also the
+    fallback of an NLP without elements).  ``compile``: the element functions are compiled to C
+    in a background process and used once in the cache (``"background"``), compiled before the
+    solve (``"wait"``) or never (``"off"``); see :mod:`biped_opt.ocp.codegen`.
+
     ``constraint_scaling`` equilibrates the rows of g at the first start point of the NLP (see
     :func:`row_scaling`; the duals a Solution reports are those of the unscaled g);
     ``objective_scaling`` is IPOPT's ``obj_scaling_factor``; ``alpha_for_y`` is IPOPT's step
@@ -76,6 +85,8 @@ class SolverOptions:
     warm_start_mult_bound_push: float = 1e-9
     max_wall_time: float | None = None
     expand: bool = True
+    derivatives: Literal["elements", "expanded"] = "elements"
+    compile: Literal["background", "wait", "off"] = "background"
     constraint_scaling: bool = False
     objective_scaling: float = 1.0
     extra: tuple[tuple[str, Any], ...] = ()
@@ -92,6 +103,14 @@ class SolverOptions:
         if self.alpha_for_y not in ALPHA_FOR_Y:
             raise SolverError(
                 f"alpha_for_y must be one of {list(ALPHA_FOR_Y)}, got {self.alpha_for_y!r}"
+            )
+        if self.derivatives not in ("elements", "expanded"):
+            raise SolverError(
+                f"derivatives must be 'elements' or 'expanded', got {self.derivatives!r}"
+            )
+        if self.compile not in ("background", "wait", "off"):
+            raise SolverError(
+                f"compile must be 'background', 'wait' or 'off', got {self.compile!r}"
             )
         if not isinstance(self.hessian, Hessian):
             raise SolverError(
@@ -170,6 +189,7 @@ class _Caches(threading.local):
     def __init__(self) -> None:
         self.solvers: dict[tuple, ca.Function] = {}
         self.derivatives: dict[tuple, Any] = {}
+        self.elements: dict[str, ElementSet] = {}
 
 
 _CACHES = _Caches()
@@ -207,6 +227,7 @@ def clear_solver_cache() -> None:
     """Forget the solvers and derivative functions this thread keeps."""
     _CACHES.solvers.clear()
     _CACHES.derivatives.clear()
+    _CACHES.elements.clear()
 
 
 def _solver(
@@ -236,6 +257,8 @@ def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
     t0 = time.perf_counter()
     structure = nlp.structure_key()
     key = (structure, options, warm)
+    if options.derivatives == "elements" and nlp.elements is not None:
+        return _element_nlpsol(nlp, options, warm, key, t0)
     solver = _CACHES.solvers.get(key)
     if solver is not None:
         nlp.solver_setup = {"source": "memory", "setup_s": time.perf_counter() - t0}
@@ -278,6 +301,57 @@ def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
     _remember(_CACHES.derivatives, dkey, derivatives)
     _remember(_CACHES.solvers, key, solver)
     nlp.solver_setup = {"source": source, "setup_s": time.perf_counter() - t0}
+    return solver
+
+
+def _nlpsol_options(options: SolverOptions, warm: bool) -> dict[str, Any]:
+    return {
+        "ipopt": options.ipopt(warm),
+        "print_time": False,
+        "record_time": True,
+        "error_on_fail": False,
+    }
+
+
+def _element_nlpsol(
+    nlp: NLP, options: SolverOptions, warm: bool, key: tuple, t0: float
+) -> ca.Function:
+    """The nlpsol over the element derivatives of ``nlp`` (compiled ones when in the cache)."""
+    structure = key[0]
+    elements = _CACHES.elements.get(structure)
+    source = "memory"
+    if elements is None:
+        elements = ElementSet(nlp)
+        _remember(_CACHES.elements, structure, elements)
+        source = "generated"
+    upgraded = elements.refresh(options.compile)
+    solver = _CACHES.solvers.get(key)
+    if solver is not None and not upgraded:
+        nlp.solver_setup = {
+            "source": "memory",
+            "engine": "elements",
+            "compiled": elements.compiled,
+            "setup_s": time.perf_counter() - t0,
+        }
+        return solver
+    fns = elements.functions()
+    opts = _nlpsol_options(options, warm)
+    opts.update(grad_f=fns.grad_f, jac_g=fns.jac_g)
+    if options.hessian is Hessian.EXACT:
+        opts["hess_lag"] = fns.hess_lag
+    problem = {"x": fns.x, "p": fns.p, "f": fns.f, "g": fns.g}
+    try:
+        solver = ca.nlpsol("ipopt_solver", "ipopt", problem, opts)
+    except RuntimeError as exc:
+        raise SolverError(f"could not create the IPOPT solver: {exc}") from None
+    _remember(_CACHES.solvers, key, solver)
+    nlp.solver_setup = {
+        "source": source,
+        "engine": "elements",
+        "compiled": elements.compiled,
+        "setup_s": time.perf_counter() - t0,
+        "derivatives_s": elements.generate_s,
+    }
     return solver
 
 

@@ -29,6 +29,8 @@ import numpy as np
 
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.ocp.collocation import DirectCollocation, Graph
+from biped_opt.ocp.elements import Element, check_elements, rest_element
+from biped_opt.ocp.phase_elements import interval_element, path_elements
 from biped_opt.ocp.problem import (
     Continuity,
     FreeDuration,
@@ -121,6 +123,9 @@ class NLP:
         lbg, ubg: numpy vectors of the constraint bounds.
         constraints: list of :class:`ConstraintBlock` in row order.
         build_time_s: wall time spent in :func:`transcribe` [s].
+        elements, element_order: the same f and g as :class:`~biped_opt.ocp.elements.Element`
+            s (None when a user function cannot be evaluated on SX) and the permutation of
+            their stacked rows into g.
     """
 
     def __init__(self, problem: Problem, method: DirectCollocation) -> None:
@@ -144,6 +149,8 @@ class NLP:
         self._jac: ca.Function | None = None
         self._structure_key: str | None = None
         self.solver_setup: dict[str, Any] = {}
+        self.elements: list[Element] | None = None
+        self.element_order: np.ndarray | None = None
 
     # ------------------------------------------------------------------ layout access
     @property
@@ -389,6 +396,7 @@ class _Builder:
         self.rows = 0
         self.c_value: list[float] = []
         self.c_sym = None
+        self.covered: set[str] = set()
 
     def add_const(self, value: float) -> Any:
         """A numeric constant of the NLP: an entry of the symbol ``c`` (set by :func:`transcribe`
@@ -613,6 +621,11 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
 
     p_parts = [mat(nlp._blocks[(par.name, Block.PARAMETER)]) for par in problem.parameters]
     p_sym = ca.vertcat(*p_parts) if p_parts else sym(0, 1)
+    p_index = np.concatenate(
+        [np.zeros(0, dtype=np.int64)]
+        + [nlp._blocks[(par.name, Block.PARAMETER)].indices.ravel() for par in problem.parameters]
+    )
+    elements: list[Element] | None = []
 
     cost_terms = []
     x_first = x_last = None
@@ -626,10 +639,12 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
         # row scaling of the dynamics by T / T_guess (> 0, 1 for a fixed duration): keeps the
         # residual's derivative w.r.t. a free duration nonzero at a zero-state guess
         scale = dur * bld.add_const(1.0 / ph.duration_guess) if lay.duration is not None else 1.0
+        c_dur = len(bld.c_value) - 1 if lay.duration is not None else None
         try:
             fint = _interval_function(ph, method, n_p, ca.SX)
-        except RuntimeError:  # user functions without SX evaluation: keep MX
+        except RuntimeError:  # user functions without SX evaluation: keep MX, no elements
             fint = _interval_function(ph, method, n_p, ca.MX)
+            elements = None
         if method.graph is Graph.SX:
             res, cont, cost = fint.map(n)(
                 x_mat[:, :n], xc_mat, z_mat, u_mat, x_mat[:, 1:], h, scale, p_sym
@@ -638,9 +653,17 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
             res, cont, cost = fint.map(n, "serial")(
                 x_mat[:, :n], xc_mat, z_mat, u_mat, x_mat[:, 1:], h, scale, p_sym
             )
+        row0 = bld.rows
         bld.add_con(f"{ph.name}/dynamics", ph.name, res, 0.0, 0.0)
+        row1 = bld.rows
         bld.add_con(f"{ph.name}/continuity", ph.name, cont, 0.0, 0.0)
         cost_terms.append(ca.sum2(cost))
+        if elements is not None:
+            fixed = None if lay.duration is not None else float(ph.duration)
+            elements.append(
+                interval_element(fint, lay, n, p_index, (0, c_dur), (row0, row1), fixed)
+            )
+            bld.covered.update({f"{ph.name}/dynamics", f"{ph.name}/continuity"})
 
         # path constraints at collocation points (and boundary states)
         rep_u = ca.DM(np.kron(np.eye(n), np.ones((1, c))))  # n x nc
@@ -682,7 +705,18 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
             if ne == 0:
                 continue
             val = pc.function.map(ne)(xe, ue, ze, ca.repmat(p_sym, 1, ne))
+            first_row = bld.rows
             bld.add_con(f"{ph.name}/path:{pc.name}", ph.name, val, np.tile(lo, ne), np.tile(hi, ne))
+            if elements is not None and _sx_callable(pc.function):
+                nodes = [int(k) for k in kb[_in_window(tau_b, pc.window)]]
+                if pc.nodes is not PathNodes.ALL:
+                    nodes = []
+                ext = (method.algebraic_extrapolation(0.0), method.algebraic_extrapolation(1.0))
+                label = f"{ph.name}_path_{pc.name}"
+                elements += path_elements(
+                    label, pc.function, lay, cols, nodes, ext, p_index, first_row
+                )
+                bld.covered.add(f"{ph.name}/path:{pc.name}")
         for bc in ph.start_constraints:
             _add_boundary(bld, ph.name, "start", bc, x_mat[:, 0], p_sym)
         for bc in ph.end_constraints:
@@ -731,6 +765,8 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
 
     if len(bld.c_value) != n_c:
         raise AssertionError(f"transcribe: {len(bld.c_value)} constants for {n_c} slots")
+    if elements is not None and method.graph is Graph.MX:
+        _finish_elements(nlp, bld, elements)
     nlp.c_value = np.asarray(bld.c_value, dtype=float)
     nlp.f = objective_scale * ca.sum1(ca.vertcat(*cost_terms)) if cost_terms else sym(0)
     nlp.g = ca.vertcat(*bld.g) if bld.g else sym(0, 1)
@@ -741,6 +777,31 @@ def transcribe(problem: Problem, method: DirectCollocation | None = None) -> NLP
     nlp.ubg = np.concatenate(bld.ubg) if bld.ubg else np.zeros(0)
     nlp.build_time_s = time.perf_counter() - t_start
     return nlp
+
+
+def _sx_callable(fn: ca.Function) -> bool:
+    try:
+        fn(*(ca.SX.sym("s", fn.sparsity_in(i)) for i in range(fn.n_in())))
+    except RuntimeError:
+        return False
+    return True
+
+
+def _finish_elements(nlp: NLP, bld: _Builder, elements: list[Element]) -> None:
+    """Add the element of the rows no phase element fills, then check the row cover."""
+    rest = [(cb, expr) for cb, expr in zip(nlp.constraints, bld.g, strict=True)]
+    rest = [(cb, expr) for cb, expr in rest if cb.name not in bld.covered]
+    if rest:
+        rows = np.concatenate([np.arange(cb.rows.start, cb.rows.stop) for cb, _ in rest])
+        expr = ca.vertcat(*(e for _, e in rest))
+        try:
+            el = rest_element("boundary", nlp.w, nlp.c, expr, rows, bld.n)
+        except RuntimeError:  # a user function without SX evaluation: no elements
+            return
+        if el is not None:
+            elements.append(el)
+    nlp.element_order = check_elements(elements, bld.n, bld.rows)
+    nlp.elements = elements
 
 
 def _add_boundary(bld: _Builder, owner: str, where: str, bc: Any, x: Any, p: Any) -> None:

@@ -1,0 +1,59 @@
+"""The element derivatives of one NLP structure, in casadi's virtual machine or compiled."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from biped_opt.ocp import codegen
+from biped_opt.ocp.structured import NlpFunctions, element_derivatives, nlp_functions
+
+__all__ = ["ElementSet"]
+
+
+class ElementSet:
+    """Derivative functions of the elements of an NLP (generated once per structure) and the
+    NLP functions assembled from them.
+
+    Attributes:
+        generate_s: time spent generating the element derivatives [s].
+        compiled: whether :meth:`functions` uses the compiled library.
+    """
+
+    def __init__(self, nlp: Any) -> None:
+        t0 = time.perf_counter()
+        self._nlp_sizes = (nlp.n_w, int(nlp.c.numel()), nlp.n_g)
+        self._order = nlp.element_order
+        self.derivatives = [element_derivatives(e, f"el{i}") for i, e in enumerate(nlp.elements)]
+        self.generate_s = time.perf_counter() - t0
+        self.compiled = False
+        self._requested = False
+        self._functions: NlpFunctions | None = None
+
+    def all_functions(self) -> list:
+        """Every element function, in a fixed order (what the compiled library holds)."""
+        return [fn for d in self.derivatives for fn in d.functions()]
+
+    def refresh(self, mode: str) -> bool:
+        """Look for (``mode`` "background": request once; "wait": build now) the compiled
+        library; True when it was newly found (solvers made before should be remade)."""
+        if self.compiled or mode == "off":
+            return False
+        if mode == "wait" or not self._requested:
+            found = codegen.request_library(self.all_functions(), wait=mode == "wait")
+            self._requested = True
+        else:
+            found = codegen.load_library(self.all_functions())
+        if found is None:
+            return False
+        n_w, n_c, n_g = self._nlp_sizes
+        self._functions = nlp_functions(self.derivatives, self._order, n_w, n_c, n_g, found)
+        self.compiled = True
+        return True
+
+    def functions(self) -> NlpFunctions:
+        """The NLP functions (compiled when :attr:`compiled`)."""
+        if self._functions is None:
+            n_w, n_c, n_g = self._nlp_sizes
+            self._functions = nlp_functions(self.derivatives, self._order, n_w, n_c, n_g)
+        return self._functions
