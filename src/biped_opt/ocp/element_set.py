@@ -17,7 +17,6 @@ class ElementSet:
 
     Attributes:
         generate_s: time spent generating the element derivatives [s].
-        compiled: whether :meth:`functions` uses the compiled library.
     """
 
     def __init__(self, nlp: Any) -> None:
@@ -26,9 +25,9 @@ class ElementSet:
         self._order = nlp.element_order
         self.derivatives = [element_derivatives(e, f"el{i}") for i, e in enumerate(nlp.elements)]
         self.generate_s = time.perf_counter() - t0
-        self.compiled = False
         self._requested = False
-        self._functions: NlpFunctions | None = None
+        self._vm: NlpFunctions | None = None
+        self._compiled: NlpFunctions | None = None
 
     def all_functions(self) -> list:
         """Every element function, in a fixed order (what the compiled library holds)."""
@@ -37,7 +36,7 @@ class ElementSet:
     def refresh(self, mode: str) -> bool:
         """Look for (``mode`` "background": request once; "wait": build now) the compiled
         library; True when it was newly found (solvers made before should be remade)."""
-        if self.compiled or mode == "off":
+        if self._compiled is not None or mode == "off":
             return False
         if mode == "wait" or not self._requested:
             found = codegen.request_library(self.all_functions(), wait=mode == "wait")
@@ -47,13 +46,18 @@ class ElementSet:
         if found is None:
             return False
         n_w, n_c, n_g = self._nlp_sizes
-        self._functions = nlp_functions(self.derivatives, self._order, n_w, n_c, n_g, found)
-        self.compiled = True
+        self._compiled = nlp_functions(self.derivatives, self._order, n_w, n_c, n_g, found)
         return True
 
-    def functions(self) -> NlpFunctions:
-        """The NLP functions (compiled when :attr:`compiled`)."""
-        if self._functions is None:
+    def compiled(self, mode: str) -> bool:
+        """Whether :meth:`functions` with ``mode`` gives the compiled library."""
+        return mode != "off" and self._compiled is not None
+
+    def functions(self, mode: str) -> NlpFunctions:
+        """The NLP functions: compiled when :meth:`compiled`, else the virtual machine's."""
+        if self.compiled(mode):
+            return self._compiled
+        if self._vm is None:
             n_w, n_c, n_g = self._nlp_sizes
-            self._functions = nlp_functions(self.derivatives, self._order, n_w, n_c, n_g)
-        return self._functions
+            self._vm = nlp_functions(self.derivatives, self._order, n_w, n_c, n_g)
+        return self._vm

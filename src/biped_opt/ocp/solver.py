@@ -190,6 +190,7 @@ class _Caches(threading.local):
         self.solvers: dict[tuple, ca.Function] = {}
         self.derivatives: dict[tuple, Any] = {}
         self.elements: dict[str, ElementSet] = {}
+        self.compiled: dict[tuple, bool] = {}
 
 
 _CACHES = _Caches()
@@ -228,6 +229,7 @@ def clear_solver_cache() -> None:
     _CACHES.solvers.clear()
     _CACHES.derivatives.clear()
     _CACHES.elements.clear()
+    _CACHES.compiled.clear()
 
 
 def _solver(
@@ -261,7 +263,11 @@ def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
         return _element_nlpsol(nlp, options, warm, key, t0)
     solver = _CACHES.solvers.get(key)
     if solver is not None:
-        nlp.solver_setup = {"source": "memory", "setup_s": time.perf_counter() - t0}
+        nlp.solver_setup = {
+            "source": "memory",
+            "engine": "expanded",
+            "setup_s": time.perf_counter() - t0,
+        }
         return solver
     opts: dict[str, Any] = {
         "ipopt": options.ipopt(warm),
@@ -300,7 +306,7 @@ def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
         _save_derivatives(dkey, derivatives)
     _remember(_CACHES.derivatives, dkey, derivatives)
     _remember(_CACHES.solvers, key, solver)
-    nlp.solver_setup = {"source": source, "setup_s": time.perf_counter() - t0}
+    nlp.solver_setup = {"source": source, "engine": "expanded", "setup_s": time.perf_counter() - t0}
     return solver
 
 
@@ -324,17 +330,18 @@ def _element_nlpsol(
         elements = ElementSet(nlp)
         _remember(_CACHES.elements, structure, elements)
         source = "generated"
-    upgraded = elements.refresh(options.compile)
+    elements.refresh(options.compile)
+    compiled = elements.compiled(options.compile)
     solver = _CACHES.solvers.get(key)
-    if solver is not None and not upgraded:
+    if solver is not None and _CACHES.compiled.get(key) == compiled:
         nlp.solver_setup = {
             "source": "memory",
             "engine": "elements",
-            "compiled": elements.compiled,
+            "compiled": compiled,
             "setup_s": time.perf_counter() - t0,
         }
         return solver
-    fns = elements.functions()
+    fns = elements.functions(options.compile)
     opts = _nlpsol_options(options, warm)
     opts.update(grad_f=fns.grad_f, jac_g=fns.jac_g)
     if options.hessian is Hessian.EXACT:
@@ -345,10 +352,11 @@ def _element_nlpsol(
     except RuntimeError as exc:
         raise SolverError(f"could not create the IPOPT solver: {exc}") from None
     _remember(_CACHES.solvers, key, solver)
+    _remember(_CACHES.compiled, key, compiled)
     nlp.solver_setup = {
         "source": source,
         "engine": "elements",
-        "compiled": elements.compiled,
+        "compiled": compiled,
         "setup_s": time.perf_counter() - t0,
         "derivatives_s": elements.generate_s,
     }

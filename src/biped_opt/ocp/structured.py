@@ -135,12 +135,14 @@ def nlp_functions(
     g_parts, f_parts, j_vals, grad_vals, h_vals = [], [], [], [], []
     j_rows, j_cols, gr_cols, h_rows, h_cols = [], [], [], [], []
     lam_scaled = lam * d
+    g_eval = []
     for de in derivs:
         el, n = de.element, de.element.instances
         a, b = _gather(x, el.w_index), _gather(c, el.c_index)
-        gv, fv = use(de.value).map(n, "serial")(a, b)
+        gv, fv = de.value.map(n, "serial")(a, b)  # differentiable: nlpsol derives nlp_grad
         g_parts.append(ca.vec(gv))
         f_parts.append(ca.sum2(fv))
+        g_eval.append(ca.vec(use(de.value).map(n, "serial")(a, b)[0]))
         if de.jac_sp.nnz():
             j_vals.append(use(de.jac).map(n, "serial")(a, b))
             r, k = de.jac_sp.get_triplet()
@@ -159,6 +161,7 @@ def nlp_functions(
     g = ca.vertcat(*g_parts)[order.tolist()] if g_parts else ca.MX(0, 1)
     f = ca.densify(ca.sum1(ca.vertcat(*f_parts))) if f_parts else ca.MX.zeros(1)
     g_scaled = g * d
+    g_fast = ca.vertcat(*g_eval)[order.tolist()] * d if g_eval else g_scaled
 
     j_sp, j_asm = _scatter(_cat(j_rows), _cat(j_cols), (n_g, n_w))
     jac_nz = _sum_into(j_asm, j_vals) if j_asm is not None else ca.MX(0, 1)
@@ -178,7 +181,7 @@ def nlp_functions(
         f=f,
         g=g_scaled,
         grad_f=ca.Function("nlp_grad_f", [x, p], [f, grad], ["x", "p"], ["f", "grad_f_x"]),
-        jac_g=ca.Function("nlp_jac_g", [x, p], [g_scaled, jac], ["x", "p"], ["g", "jac_g_x"]),
+        jac_g=ca.Function("nlp_jac_g", [x, p], [g_fast, jac], ["x", "p"], ["g", "jac_g_x"]),
         hess_lag=ca.Function(
             "nlp_hess_l",
             [x, p, sigma, lam],
