@@ -1,16 +1,18 @@
-"""Benchmark gait solves: NLP sizes, build and solve times, variants, derivative cache.
+"""Benchmark the solver engine on the four standard points and write JSON.
 
-Solves the four standard points (walk and run at 0.4 m/s, f_h = 0.01 m, rigid and soft)
---repeats times from the default guess with the gait solver's staged solve (soft: seeded by the
-rigid gait of the same stride, the soft solve timed alone; the first repeat creates the
-solvers, later ones reuse them), then a solve warm-started from 0.38 m/s; compares implicit vs
-explicit dynamics, SX vs MX graphs, MUMPS vs SPRAL, collocation degree and mesh on the rigid
-walk; and measures the start-up of two fresh processes sharing a derivative cache
-($BIPED_OPT_CACHE).  Prints tables and writes JSON (see biped_opt.bench).
+Solves walk and run at 0.4 m/s, f_h = 0.01 m, rigid and soft, from the default guess with the
+default engine and with the reference engine (whole-NLP derivatives on the expanded graph) in
+the same run, and reports per point: IPOPT time (rigid seed included), iterations, seconds per
+iteration, the function-evaluation share, IPOPT's own time, the solve warm-started from
+0.38 m/s, the wall time of `biped-opt solve` in a fresh process with a warm and an empty cache,
+the re-simulation drift, and the ratio reference / default of each time (see biped_opt.bench).
+
+--quick: one repeat, the reference without process and warm-start figures, no variants.
 
 examples:
+  biped-opt bench --quick --out quick.json
   biped-opt bench --out bench.json
-  biped-opt bench --out quick.json --repeats 1 --intervals 10 4 --points walk/rigid
+  biped-opt bench --quick --out w.json --points walk/rigid --intervals 10 4
 """
 
 from __future__ import annotations
@@ -27,21 +29,16 @@ from biped_opt.commands._options import (
 )
 
 NAME = "bench"
-HELP = "benchmark gait solves (sizes, timings, variants, derivative cache) and write JSON"
+HELP = "benchmark the solver engine on the standard points (default vs reference) and write JSON"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``biped-opt bench``."""
     parser.add_argument("--out", type=Path, required=True, help="JSON file to write")
     add_robot_arguments(parser)
-    parser.add_argument("--repeats", type=int, default=3, help="solves per point (default 3)")
+    parser.add_argument("--quick", action="store_true", help="the quick benchmark (see above)")
+    parser.add_argument("--repeats", type=int, default=None, help="solves per point and variant")
     add_discretisation_arguments(parser, backend=False, max_iter=False)
-    parser.add_argument(
-        "--soft-max-iter",
-        type=int,
-        default=1500,
-        help="IPOPT iteration cap of each soft solve stage (default 1500, as the gait solver)",
-    )
     parser.add_argument(
         "--points",
         nargs="+",
@@ -49,12 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="GAIT/ACTUATION",
         help="subset of walk/rigid walk/soft run/rigid run/soft (default: all four)",
     )
-    parser.add_argument("--no-comparisons", action="store_true", help="skip the variants")
-    parser.add_argument("--no-cache", action="store_true", help="skip the cache measurement")
     parser.add_argument(
-        "--codegen",
-        action="store_true",
-        help="add the C code-generation variant (gcc on the expanded NLP: many minutes)",
+        "--no-reference", action="store_true", help="only the default engine (no ratios)"
     )
 
 
@@ -74,17 +67,16 @@ def run(args: argparse.Namespace) -> int:
                 f"unknown points {['/'.join(p) for p in bad]}; valid:"
                 f" {['/'.join(p) for p in STANDARD_POINTS]}"
             )
-    intervals = intervals_from_args(args)
-    cfg = BenchConfig(
-        robot=robot_name(args),
-        repeats=args.repeats,
-        options=GaitOptions(intervals=intervals, degree=args.degree),
-        soft_max_iter=args.soft_max_iter,
-        points=points,
-        comparisons=not args.no_comparisons,
-        codegen=args.codegen,
-        cache=not args.no_cache,
-    )
+    kw = {
+        "robot": robot_name(args),
+        "options": GaitOptions(intervals=intervals_from_args(args), degree=args.degree),
+        "points": points,
+    }
+    if args.repeats is not None:
+        kw["repeats"] = args.repeats
+    if args.no_reference:
+        kw["variants"] = ("default",)
+    cfg = BenchConfig.quick(**kw) if args.quick else BenchConfig(**kw)
     report = run_benchmark(cfg, log=lambda m: print(m, flush=True))
     print(format_table(report))
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ import os
 import threading
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from typing import Any, Literal, get_args
@@ -22,6 +22,7 @@ from biped_opt.ocp.transcription import NLP, Block
 
 __all__ = [
     "CACHE_ENV",
+    "ENGINE_ENV",
     "Hessian",
     "SolverOptions",
     "cache_dir",
@@ -47,6 +48,18 @@ ALPHA_FOR_Y: tuple[str, ...] = get_args(AlphaForY)
 """IPOPT's step sizes for the constraint multipliers (option ``alpha_for_y``)."""
 
 
+ENGINE_ENV = "BIPED_OPT_ENGINE"
+"""Environment variable with the default of :attr:`SolverOptions.derivatives` and, after a
+comma, of :attr:`SolverOptions.compile` (e.g. ``expanded`` or ``elements,off``); unset:
+``elements,background``."""
+
+
+def _env_default(part: int) -> str:
+    given = [v.strip() for v in os.environ.get(ENGINE_ENV, "").split(",")]
+    defaults = ("elements", "background")
+    return given[part] if len(given) > part and given[part] else defaults[part]
+
+
 @dataclass(frozen=True)
 class SolverOptions:
     """IPOPT options (all are passed to IPOPT; ``extra`` adds raw ones, e.g.
@@ -61,7 +74,8 @@ class SolverOptions:
     graph, expanded to SX when ``expand`` (the engine before the element derivatives; also the
     fallback of an NLP without elements).  ``compile``: the element functions are compiled to C
     in a background process and used once in the cache (``"background"``), compiled before the
-    solve (``"wait"``) or never (``"off"``); see :mod:`biped_opt.ocp.codegen`.
+    solve (``"wait"``) or never (``"off"``); see :mod:`biped_opt.ocp.codegen`.  Both defaults
+    come from ``$BIPED_OPT_ENGINE`` (see :data:`ENGINE_ENV`).
 
     ``constraint_scaling`` equilibrates the rows of g at the first start point of the NLP (see
     :func:`row_scaling`; the duals a Solution reports are those of the unscaled g);
@@ -85,8 +99,8 @@ class SolverOptions:
     warm_start_mult_bound_push: float = 1e-9
     max_wall_time: float | None = None
     expand: bool = True
-    derivatives: Literal["elements", "expanded"] = "elements"
-    compile: Literal["background", "wait", "off"] = "background"
+    derivatives: Literal["elements", "expanded"] = field(default_factory=lambda: _env_default(0))
+    compile: Literal["background", "wait", "off"] = field(default_factory=lambda: _env_default(1))
     constraint_scaling: bool = False
     objective_scaling: float = 1.0
     extra: tuple[tuple[str, Any], ...] = ()
