@@ -2,15 +2,12 @@
 
 A gait NLP's element library takes about a minute of compiler time; the tests of the compiled
 path (``test_codegen.py``) switch compilation on for small problems with their own cache
-folder."""
+folder.  Set at import, so that module-scoped fixtures and subprocesses see it too."""
 
 from __future__ import annotations
 
-import pytest
+import os
 
 from biped_opt.ocp.codegen import COMPILE_ENV
 
-
-@pytest.fixture(autouse=True)
-def _no_background_compilation(monkeypatch):
-    monkeypatch.setenv(COMPILE_ENV, "0")
+os.environ[COMPILE_ENV] = "0"
