@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from biped_opt.gaits.builder import GaitOptions, build_gait
-from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
+from biped_opt.gaits.guess import soft_guess_from_rigid
+from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait, staged_solve
 from biped_opt.model import load_robot
 from biped_opt.ocp import solve
 from biped_opt.ocp.solver import _nlpsol, clear_solver_cache
@@ -102,14 +103,20 @@ def test_same_optimum_as_the_expanded_engine_rigid_walk(robot) -> None:
 
 
 def test_soft_walk_optimum_is_the_expanded_engine_optimum(robot) -> None:
-    """The soft walk (mesh (10, 4), rigid seed, staged solve) with element derivatives; the
-    expanded engine, warm-started there with the final durations fixed, stays at that optimum:
+    """The soft walk (mesh (10, 4), seeded by the rigid walk, durations fixed at the rigid
+    optimum's) with element derivatives; the expanded engine, warm-started there, stays at that optimum:
     objective within 1e-6 relative, the same active set, converged in a few iterations."""
     opts = GaitOptions(intervals=(10, 4))
     clear_solver_cache()
-    new = solve_gait(robot, GaitRequest("walk", "soft", 0.4, 0.01), opts, verify=False).solution
+    rigid = build_gait(robot, "walk", "rigid", 0.4, 0.01, opts)
+    seed = staged_solve(rigid, DEFAULT_SOLVER)
+    assert seed.success, seed.status
+    gp = build_gait(robot, "walk", "soft", 0.4, 0.01, opts)
+    soft_guess_from_rigid(gp, seed)
+    new = staged_solve(gp, DEFAULT_SOLVER, max_switch_steps=0)
     assert new.success, new.status
-    nlp = build_gait(robot, "walk", "soft", 0.4, 0.01, opts).nlp
+    assert gp.nlp.solver_setup["engine"] == "elements"
+    nlp = gp.nlp
     for ph in nlp.problem.phases:
         i = int(nlp.phase_layout(ph).duration.indices[0])
         nlp.lbx[i] = nlp.ubx[i] = new.w[i]
