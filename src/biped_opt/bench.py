@@ -23,6 +23,7 @@ Figures of a point (times [s]):
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import statistics
@@ -256,15 +257,27 @@ def run_comparisons(robot, cfg: BenchConfig, log=print) -> list[dict[str, Any]]:
     return rows
 
 
-def run_benchmark(cfg: BenchConfig | None = None, log=print) -> dict[str, Any]:
-    """Run the benchmark; returns ``{"machine", "config", "points", "comparisons", "total_s"}``."""
+def run_benchmark(
+    cfg: BenchConfig | None = None, log=print, partial: Path | None = None
+) -> dict[str, Any]:
+    """Run the benchmark; returns ``{"machine", "config", "points", "comparisons", "total_s"}``
+    (also written to ``partial`` after each point, when given)."""
     import biped_opt
 
     cfg = cfg or BenchConfig()
     robot = biped_opt.load_robot(cfg.robot)
     t0 = time.perf_counter()
-    points = [bench_point(robot, g, a, cfg, log) for g, a in cfg.points]
+    points: list[dict] = []
+    comparisons: list[dict] = []
+    for g, a in cfg.points:
+        points.append(bench_point(robot, g, a, cfg, log))
+        if partial is not None:
+            partial.write_text(json.dumps(_report(cfg, points, comparisons, t0), default=str))
     comparisons = run_comparisons(robot, cfg, log)
+    return _report(cfg, points, comparisons, t0)
+
+
+def _report(cfg: BenchConfig, points: list, comparisons: list, t0: float) -> dict[str, Any]:
     return {
         "machine": machine_info(),
         "config": {

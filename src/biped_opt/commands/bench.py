@@ -77,9 +77,9 @@ def run(args: argparse.Namespace) -> int:
     if args.no_reference:
         kw["variants"] = ("default",)
     cfg = BenchConfig.quick(**kw) if args.quick else BenchConfig(**kw)
-    report = run_benchmark(cfg, log=lambda m: print(m, flush=True))
-    print(format_table(report))
     args.out.parent.mkdir(parents=True, exist_ok=True)
+    report = run_benchmark(cfg, log=lambda m: print(m, flush=True), partial=args.out)
+    print(format_table(report))
     args.out.write_text(json.dumps(report, indent=1, default=str))
     print(f"wrote {args.out}")
     return 0
