@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 
 import casadi as ca
 import pytest
@@ -20,7 +21,7 @@ from biped_opt.ocp import (
     solve,
     transcribe,
 )
-from biped_opt.ocp.codegen import CC_ENV, COMPILE_ENV, compiler
+from biped_opt.ocp.codegen import CC_ENV, COMPILE_ENV
 from biped_opt.ocp.solver import clear_solver_cache
 
 N = 8
@@ -75,7 +76,9 @@ def _replace(path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler on PATH")
+needs_cc = pytest.mark.skipif(
+    shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler on PATH"
+)
 
 
 @needs_cc

@@ -104,8 +104,8 @@ def test_same_optimum_as_the_expanded_engine_rigid_walk(robot) -> None:
 
 def test_soft_walk_optimum_is_the_expanded_engine_optimum(robot) -> None:
     """The soft walk (mesh (10, 4), seeded by the rigid walk, durations fixed at the rigid
-    optimum's) with element derivatives; the expanded engine, warm-started there, stays at that optimum:
-    objective within 1e-6 relative, the same active set, converged in a few iterations."""
+    optimum's) with element derivatives; the expanded engine, warm-started there, stays at that
+    optimum: objective within 1e-6 relative, the same active set, in a few iterations."""
     opts = GaitOptions(intervals=(10, 4))
     clear_solver_cache()
     rigid = build_gait(robot, "walk", "rigid", 0.4, 0.01, opts)
