@@ -324,12 +324,15 @@ def _nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
     return solver
 
 
-def _nlpsol_options(options: SolverOptions, warm: bool) -> dict[str, Any]:
+def _nlpsol_options(nlp: NLP, options: SolverOptions, warm: bool) -> dict[str, Any]:
     return {
         "ipopt": options.ipopt(warm),
         "print_time": False,
         "record_time": True,
         "error_on_fail": False,
+        "iteration_callback": progress.iteration_callback(
+            nlp.n_w, nlp.n_g, nlp.c.numel() + nlp.n_g
+        ),
     }
 
 
@@ -356,7 +359,7 @@ def _element_nlpsol(
         }
         return solver
     fns = elements.functions(options.compile)
-    opts = _nlpsol_options(options, warm)
+    opts = _nlpsol_options(nlp, options, warm)
     opts.update(grad_f=fns.grad_f, jac_g=fns.jac_g)
     if options.hessian is Hessian.EXACT:
         opts["hess_lag"] = fns.hess_lag
