@@ -157,6 +157,21 @@ def _clean_curve(speeds: Sequence[float], values: Sequence[float], name: str):
     return s, y
 
 
+def _difference_on_common_range(speeds_a, values_a, speeds_b, values_b):
+    """(v, d): the union of both curves' sample speeds on their common range and b(v) - a(v)
+    there (piecewise linear curves); None when the ranges overlap in at most one point."""
+    sa, ya = _clean_curve(speeds_a, values_a, "a")
+    sb, yb = _clean_curve(speeds_b, values_b, "b")
+    if sa.size == 0 or sb.size == 0:
+        return None
+    lo, hi = max(sa[0], sb[0]), min(sa[-1], sb[-1])
+    if not lo < hi:
+        return None
+    v = np.union1d(sa, sb)
+    v = np.union1d(v[(v >= lo) & (v <= hi)], [lo, hi])
+    return v, np.interp(v, sb, yb) - np.interp(v, sa, ya)
+
+
 def transition_speed(
     speeds_a: Sequence[float],
     values_a: Sequence[float],
@@ -176,16 +191,10 @@ def transition_speed(
     Returns None (no crossing within the common range) when the ranges do not overlap in more
     than one point, when b is below a throughout, or when b is not below a at v_hi.
     """
-    sa, ya = _clean_curve(speeds_a, values_a, "a")
-    sb, yb = _clean_curve(speeds_b, values_b, "b")
-    if sa.size == 0 or sb.size == 0:
+    diff = _difference_on_common_range(speeds_a, values_a, speeds_b, values_b)
+    if diff is None:
         return None
-    lo, hi = max(sa[0], sb[0]), min(sa[-1], sb[-1])
-    if not lo < hi:
-        return None
-    v = np.union1d(sa, sb)
-    v = np.union1d(v[(v >= lo) & (v <= hi)], [lo, hi])
-    d = np.interp(v, sb, yb) - np.interp(v, sa, ya)
+    v, d = diff
     not_below = np.flatnonzero(d >= 0.0)
     if not_below.size == 0:
         return None
@@ -209,16 +218,10 @@ def first_crossing_speed(
     the common range (no crossing: b is cheaper throughout, or from below the range), when d
     never becomes negative, or when the ranges do not overlap in more than one point.
     """
-    sa, ya = _clean_curve(speeds_a, values_a, "a")
-    sb, yb = _clean_curve(speeds_b, values_b, "b")
-    if sa.size == 0 or sb.size == 0:
+    diff = _difference_on_common_range(speeds_a, values_a, speeds_b, values_b)
+    if diff is None:
         return None
-    lo, hi = max(sa[0], sb[0]), min(sa[-1], sb[-1])
-    if not lo < hi:
-        return None
-    v = np.union1d(sa, sb)
-    v = np.union1d(v[(v >= lo) & (v <= hi)], [lo, hi])
-    d = np.interp(v, sb, yb) - np.interp(v, sa, ya)
+    v, d = diff
     if d[0] < 0.0:
         return None
     for i in range(v.size - 1):
