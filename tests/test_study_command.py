@@ -135,7 +135,7 @@ def test_study_json_keys_and_types(study_dir):
     assert isinstance(study["wall_time_s"], float) and study["wall_time_s"] > 0
     assert study["case_wall_time_sum_s"] > 0
     assert study["inconsistent_cases"] == []
-    assert Path(study["report"]) == out / "REPORT.md"
+    assert study["report"] == "REPORT.md" and (out / study["report"]).is_file()
     assert str(out / "REPORT.md") in stdout and "converged 2 of 2" in stdout
 
 

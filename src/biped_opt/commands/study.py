@@ -236,5 +236,5 @@ def run(args: argparse.Namespace) -> int:
         f"{len(study['relaxation_violations'])}"
     )
     print(f"wall time {study['wall_time_s']:.1f} s")
-    print(f"report: {study['report']}")
+    print(f"report: {Path(args.out) / study['report']}")
     return 0

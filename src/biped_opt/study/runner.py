@@ -485,7 +485,7 @@ def run_study(
         robot_error = None
     study["figures"] = make_figures(out, table, records, robot, robot_error)
     study["wall_time_s"] = time.perf_counter() - t0
-    study["report"] = str(write_report(out, study, table, records))
+    study["report"] = write_report(out, study, table, records).name  # relative to the folder
     study["wall_time_s"] = time.perf_counter() - t0
     data = json.dumps(study, indent=1, sort_keys=True, allow_nan=False) + "\n"
     atomic_write_bytes(out / "study.json", data.encode("utf-8"))
