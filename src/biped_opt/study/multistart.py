@@ -59,7 +59,6 @@ Parallelism
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import multiprocessing
@@ -79,7 +78,7 @@ from typing import Any
 from biped_opt.errors import ProblemDefinitionError, SolverError
 from biped_opt.study.grid import Case
 from biped_opt.study.runner import DRIFT_LIMIT
-from biped_opt.study.sweep import CaseResult, case_path
+from biped_opt.study.sweep import CaseResult, _folder_lock, _watch_parent, case_path
 from biped_opt.study.table import Table, atomic_write_bytes, fsync_dir, is_converged, read_record
 
 __all__ = [
@@ -100,7 +99,6 @@ STARTS_DIR = "starts"
 CHAIN = "chain"
 COLD = "cold"
 STARTED = "started"
-LOCK_FILE = ".sweep.lock"  # the sweep's lock: a sweep and a polish never share a folder
 
 # Keys of the chain's record kept when a start's record replaces its solver fields.
 _CASE_KEYS = ("gait", "actuation", "speed", "clearance", "robot", "case_id", "payload_file")
@@ -513,36 +511,6 @@ def promote(out_dir: str | os.PathLike, case: Case) -> bool:
 
 # ----------------------------------------------------------------------------------------------
 # The pass
-
-
-@contextlib.contextmanager
-def _folder_lock(out: Path):
-    """Exclusive lock of the study folder (the sweep's lock file; released on process death)."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    with open(out / LOCK_FILE, "a+") as fh:
-        try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.seek(0)
-            raise SolverError(
-                f"another sweep or multi-start pass (pid {fh.read().strip() or 'unknown'}) is "
-                f"running on {out}; wait for it to finish or use another folder"
-            ) from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(str(os.getpid()))
-        fh.flush()
-        yield
-
-
-def _watch_parent(parent_pid: int) -> None:
-    while os.getppid() == parent_pid:
-        time.sleep(0.2)
-    os._exit(3)
 
 
 def _worker_init(parent_pid: int) -> None:
