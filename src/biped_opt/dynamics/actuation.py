@@ -239,11 +239,14 @@ class RigidActuation(Actuation):
         """Generalised force of the motor inertia at a numeric state (nv,) [N m, N]: eq. (1)'s
         link-side inertial terms minus those of the bare links, ``rnea`` of
         :attr:`link_model` (+ armature) minus ``rnea`` of ``robot.model``."""
-        bare = self.robot.model
-        with_rotor = self.link_model
-        tau = pin.rnea(with_rotor, with_rotor.createData(), q, v, a)
-        tau = tau - pin.rnea(bare, bare.createData(), q, v, a)
+        (bare, d_bare), (with_rotor, d_rotor) = self._rnea_data
+        tau = pin.rnea(with_rotor, d_rotor, q, v, a) - pin.rnea(bare, d_bare, q, v, a)
         return np.asarray(tau, dtype=float) + self.link_armature() * np.asarray(a, dtype=float)
+
+    @cached_property
+    def _rnea_data(self):
+        """(model, data) of the bare links and of :attr:`link_model`, made once."""
+        return tuple((m, m.createData()) for m in (self.robot.model, self.link_model))
 
     def link_force(self, x: SX, u: SX, p: SX) -> SX:
         """Generalised actuation force on the links, S^T (u - B v_act) [N m]."""

@@ -74,7 +74,8 @@ class StudySettings:
         rotor_inertia, velocity_limit, min_phase_fraction: the :class:`GaitOptions` modelling
             choices of the same names.
         refine: solve each case with :func:`biped_opt.gaits.refine.solve_resolved` (finer
-            meshes until no stiffness sits on a mesh cap and the drift is <= 1e-3).
+            meshes until no stiffness sits on a mesh cap and the drift is <= 1e-3; needs
+            ``verify``).
     """
 
     robot: str = "softlegs"
@@ -255,7 +256,7 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
     solver = replace(DEFAULT_SOLVER, max_iter=int(settings.max_iter))
     seed = warm_start if isinstance(warm_start, GaitResult) else None
     request = GaitRequest(case.gait, case.actuation, case.speed, case.clearance)
-    if settings.refine:
+    if settings.refine and settings.verify:  # refinement judges the verified drift
         result = solve_resolved(robot, request, options, solver, warm_start=seed)
     else:
         result = solve_gait(
