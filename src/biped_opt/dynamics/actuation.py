@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from enum import Enum
 from functools import cached_property
 
 import casadi as ca
@@ -24,27 +23,9 @@ import numpy as np
 import pinocchio as pin
 
 from biped_opt.errors import BackendError, SymmetryError, UnknownNameError
+from biped_opt.vocabulary import RotorInertia
 
 SX = ca.SX
-
-
-class RotorInertia(str, Enum):
-    """Where a rigid actuator's motor inertia ``I_m`` enters the link dynamics (eq. (1)).
-
-    * ``LINK`` (the paper's model, section 2.1): "since in this case the motor output shaft
-      rotates rigidly with the link of the robot to which it is connected, its rotational
-      inertia is added to that of the link".  ``I_m`` is added to the rotational inertia of the
-      body the actuated joint drives, about the joint axis, so it responds to that body's
-      absolute angular acceleration.  Right for a direct drive (or an output-side inertia) whose
-      rotor turns with the driven link.
-    * ``ARMATURE``: ``I_m`` is added to the diagonal of M on the actuated dof
-      (``M_jj += I_m``), so it responds to the joint's relative acceleration only.  Right for a
-      high-ratio gearbox, where the reflected rotor inertia ``I_rotor N^2`` dominates and the
-      rotor spins at N times the joint rate.
-    """
-
-    LINK = "link"
-    ARMATURE = "armature"
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,6 @@ are fixed by the stride law eq. (14) and the switching time t_s is free.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from enum import Enum
 
 import casadi as ca
 import numpy as np
@@ -32,7 +31,7 @@ from biped_opt.dynamics import (
     SeriesElasticActuation,
 )
 from biped_opt.errors import ProblemDefinitionError
-from biped_opt.gaits.stride import GRAVITY, Gait, Stride, stride_from_speed
+from biped_opt.gaits.stride import GRAVITY, Stride, stride_from_speed
 from biped_opt.ocp import (
     BoundaryConstraint,
     DirectCollocation,
@@ -46,16 +45,14 @@ from biped_opt.ocp import (
     Scheme,
     transcribe,
 )
+from biped_opt.vocabulary import Actuation, Gait
 
 SX = ca.SX
 _END_MARGIN = 1e-6
 
 
-class ActuationKind(str, Enum):
-    """Rigid actuators (eq. (1)-(2)) or series elastic actuators with optimised k (eq. (3))."""
-
-    RIGID = "rigid"
-    SOFT = "soft"
+ActuationKind = Actuation
+"""Former name of :class:`biped_opt.vocabulary.Actuation`."""
 
 
 @dataclass(frozen=True)

@@ -12,19 +12,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
 
 from biped_opt.errors import ProblemDefinitionError
+from biped_opt.vocabulary import Gait
 
 GRAVITY = 9.81
 """Gravity acceleration [m/s^2]."""
-
-
-class Gait(str, Enum):
-    """The two tasks of the paper: walking (single/double support) and running (flight/single)."""
-
-    WALK = "walk"
-    RUN = "run"
 
 
 STRIDE_LAW = {Gait.WALK: (1.0, 0.42), Gait.RUN: (1.06, 0.37)}

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from biped_opt.errors import ProblemDefinitionError, ResultFileError
 from biped_opt.ocp.collocation import lagrange_matrix
+from biped_opt.vocabulary import Status
 
 __all__ = ["PhaseTrajectory", "Sample", "Solution", "Status", "TimeOutOfRangeError", "Timings"]
 
@@ -24,38 +24,6 @@ _FORMAT = "biped_opt.ocp.Solution/1"
 
 class TimeOutOfRangeError(ProblemDefinitionError):
     """A trajectory was sampled outside the time span of its phase."""
-
-
-class Status(Enum):
-    """Outcome of a solve (from IPOPT's return status)."""
-
-    OPTIMAL = "optimal"
-    ACCEPTABLE = "acceptable"
-    INFEASIBLE = "infeasible"
-    MAX_ITER = "max_iter"
-    MAX_TIME = "max_time"
-    RESTORATION_FAILED = "restoration_failed"
-    SEARCH_DIRECTION_TOO_SMALL = "search_direction_too_small"
-    DIVERGING = "diverging"
-    INVALID_NUMBER = "invalid_number"
-    FAILED = "failed"
-
-    @classmethod
-    def from_ipopt(cls, return_status: str) -> Status:
-        """Map IPOPT's ``return_status`` string."""
-        table = {
-            "Solve_Succeeded": cls.OPTIMAL,
-            "Solved_To_Acceptable_Level": cls.ACCEPTABLE,
-            "Infeasible_Problem_Detected": cls.INFEASIBLE,
-            "Maximum_Iterations_Exceeded": cls.MAX_ITER,
-            "Maximum_CpuTime_Exceeded": cls.MAX_TIME,
-            "Maximum_WallTime_Exceeded": cls.MAX_TIME,
-            "Restoration_Failed": cls.RESTORATION_FAILED,
-            "Search_Direction_Becomes_Too_Small": cls.SEARCH_DIRECTION_TOO_SMALL,
-            "Diverging_Iterates": cls.DIVERGING,
-            "Invalid_Number_Detected": cls.INVALID_NUMBER,
-        }
-        return table.get(return_status, cls.FAILED)
 
 
 @dataclass(frozen=True)
