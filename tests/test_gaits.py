@@ -131,7 +131,7 @@ def test_stiffness_bound_keeps_spring_modes_resolved(robot, degree):
         gp = build_gait(robot, "walk", "soft", 0.4, 0.01, opts)
         k_max = gp.problem.parameters[0].arrays()[1]
         T = gp.stride.half_period
-        t1 = opts.first_phase_fraction[gp.gait] * T
+        t1 = opts.first_fraction(gp.schedule) * T
         h = max(t1 / intervals[0], (T - t1) / intervals[1])
         k_joint = np.asarray(gp.actuation_model.parameter_map) @ k_max
         step = DirectCollocation(degree).resolved_step(opts.resolution)

@@ -1,40 +1,61 @@
-"""Default initial guess of a gait: key postures by inverse kinematics, linearly interpolated.
+"""Initial guesses of a gait: key postures by inverse kinematics, linearly interpolated, and the
+lift of a solved gait across actuations.
 
-Walking: the double-support posture at the end of the half cycle (left foot at x = 0, right foot at
-x = L), its mirror image shifted back by L at t = 0, and a mid-swing posture with the right foot
-above the left one.  Running: the left foot at lift-off at t = 0 with the right foot in the air
-ahead of it, the right foot at touchdown (x = L) with the left foot in the air, and the mirror
-image of the first posture shifted forward by L at T_h.
+The key postures come from the gait's schedule (:attr:`GaitSchedule.key_postures`).
+Walking (:func:`walk_key_postures`): the double-support posture at the end of the half cycle
+(left foot at x = 0, right foot at x = L), its mirror image shifted back by L at t = 0, and a
+mid-swing posture with the right foot above the left one.  Running (:func:`run_key_postures`):
+the left foot at lift-off at t = 0 with the right foot in the air ahead of it, the right foot at
+touchdown (x = L) with the left foot in the air, and the mirror image of the first posture
+shifted forward by L at T_h.
 Velocities are the time derivatives of the interpolation; motors start undeflected; the stance
 foot carries the weight.
 """
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from biped_opt.dynamics import RigidActuation
+from biped_opt.dynamics import RigidActuation, SeriesElasticActuation
+from biped_opt.errors import ProblemDefinitionError
 from biped_opt.gaits.postures import FootTarget, interpolate_postures, solve_posture
-from biped_opt.gaits.stride import GRAVITY, Gait
+from biped_opt.gaits.stride import GRAVITY, Stride
+from biped_opt.ocp import Block, DirectCollocation, Scheme
+from biped_opt.ocp.collocation import _lagrange_derivative
+from biped_opt.vocabulary import Actuation
+
+SWING_LIFT = 0.02
+"""Height of the swing foot above the clearance f_h in the key postures [m]."""
+
+RUN_AHEAD = 0.3
+"""Forward position of the swing foot at lift-off in the running guess, in step lengths [-]."""
 
 
 @dataclass
 class GaitGuess:
-    """Piecewise-linear configuration guess over the two phases of a half cycle.
+    """Piecewise-linear configuration guess over the phases of a half cycle.
 
     Attributes:
-        switch_time: guessed t_s [s].
+        durations: guessed phase durations [s] (the first is the switching time t_s of a
+            two-phase gait).
         half_period: T_h [s].
         knot_times: absolute times of the key postures [s].
         postures: the key configurations (nq each).
     """
 
-    switch_time: float
+    durations: tuple[float, ...]
     half_period: float
     knot_times: list[float]
     postures: list[np.ndarray]
+
+    @property
+    def switch_time(self) -> float:
+        """Guessed end of the first phase t_s [s]."""
+        return self.durations[0]
 
     def q(self, t: float) -> np.ndarray:
         """Configuration at absolute time t [s]."""
@@ -57,18 +78,20 @@ class GaitGuess:
 
     @property
     def initial_configuration(self) -> np.ndarray:
+        """The configuration at t = 0 [m, rad]."""
         return self.postures[0]
 
     def initial_state_of(self, gp) -> np.ndarray:
+        """The state at t = 0 in ``gp``'s actuation model."""
         return self.state(gp, 0.0)
 
     def apply(self, gp) -> None:
-        """Write this guess into ``gp.nlp`` (durations, states, controls, wrenches, k)."""
+        """Write this guess into ``gp.nlp`` (durations, states, controls, wrenches)."""
         nlp = gp.nlp
-        ph1, ph2 = gp.phases
-        t_s, T = self.switch_time, self.half_period
+        T = self.half_period
         weight = gp.robot.mass * GRAVITY
-        for phase, offset, duration in ((ph1, 0.0, t_s), (ph2, t_s, T - t_s)):
+        offset = 0.0
+        for phase, duration in zip(gp.phases, self.durations, strict=True):
             feet = gp.contacts[phase.name]
             cs = gp.dynamics[phase.name].contacts
             z = np.zeros(phase.nz)
@@ -81,46 +104,62 @@ class GaitGuess:
                 algebraic=z,
                 duration=duration,
             )
+            offset += duration
 
 
 def default_guess(gp) -> GaitGuess:
-    """Key-posture guess of the gait problem ``gp`` (see the module docstring)."""
-    robot = gp.robot
-    stride = gp.stride
+    """Key-posture guess of the gait problem ``gp``: its schedule's key postures at the phase
+    durations' guesses."""
+    durations = tuple(ph.duration_guess for ph in gp.phases)
+    times, postures = gp.schedule.key_postures(gp.robot, gp.stride, durations)
+    return GaitGuess(durations, gp.stride.half_period, times, postures)
+
+
+def _mirrored(robot, q: np.ndarray, shift: float) -> np.ndarray:
+    """The configuration Pi q with the legs swapped, moved forward by ``shift`` [m]."""
+    out = robot.symmetry.permutation_q() @ q
+    out[0] += shift
+    return out
+
+
+def walk_key_postures(robot, stride: Stride, durations: Sequence[float]):
+    """Key postures of a walk: mirrored double support at 0, mid swing at t_s / 2, double
+    support at t_s and T_h.  Returns (knot times [s], configurations)."""
     L, T = stride.step_length, stride.half_period
     left, right = robot.feet[0].name, robot.feet[1].name
-    lift = stride.clearance + 0.02
-    t_s = gp.options.first_phase_fraction[stride.gait] * T
-    Pq = robot.symmetry.permutation_q()
+    lift = stride.clearance + SWING_LIFT
+    t_s = durations[0]
+    q_end = solve_posture(
+        robot, {left: FootTarget(0.0, 0.0), right: FootTarget(L, 0.0)}, q_start=robot.q_reference()
+    )
+    q0 = _mirrored(robot, q_end, -L)
+    q_mid = solve_posture(
+        robot,
+        {left: FootTarget(0.0, 0.0), right: FootTarget(0.0, lift)},
+        q_start=0.5 * (q0 + q_end),
+    )
+    return [0.0, 0.5 * t_s, t_s, T], [q0, q_mid, q_end, q_end]
 
-    def mirrored(q: np.ndarray, shift: float) -> np.ndarray:
-        out = Pq @ q
-        out[0] += shift
-        return out
 
-    q_ref = robot.q_reference()
-    if stride.gait is Gait.WALK:
-        q_end = solve_posture(
-            robot, {left: FootTarget(0.0, 0.0), right: FootTarget(L, 0.0)}, q_start=q_ref
-        )
-        q0 = mirrored(q_end, -L)
-        q_mid = solve_posture(
-            robot,
-            {left: FootTarget(0.0, 0.0), right: FootTarget(0.0, lift)},
-            q_start=0.5 * (q0 + q_end),
-        )
-        return GaitGuess(t_s, T, [0.0, 0.5 * t_s, t_s, T], [q0, q_mid, q_end, q_end])
-    ahead = 0.3 * L
+def run_key_postures(robot, stride: Stride, durations: Sequence[float]):
+    """Key postures of a run: lift-off at 0, touchdown at t_s, mirrored lift-off at T_h.
+    Returns (knot times [s], configurations)."""
+    L, T = stride.step_length, stride.half_period
+    left, right = robot.feet[0].name, robot.feet[1].name
+    lift = stride.clearance + SWING_LIFT
+    t_s = durations[0]
+    ahead = RUN_AHEAD * L
     q0 = solve_posture(
-        robot, {left: FootTarget(0.0, 0.0), right: FootTarget(ahead, lift)}, q_start=q_ref
+        robot,
+        {left: FootTarget(0.0, 0.0), right: FootTarget(ahead, lift)},
+        q_start=robot.q_reference(),
     )
     q_touch = solve_posture(
         robot,
         {right: FootTarget(L, 0.0), left: FootTarget((L + ahead) * t_s / T, lift)},
         q_start=q0,
     )
-    q_end = mirrored(q0, L)
-    return GaitGuess(t_s, T, [0.0, t_s, T], [q0, q_touch, q_end])
+    return [0.0, t_s, T], [q0, q_touch, _mirrored(robot, q0, L)]
 
 
 def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = None) -> None:
@@ -138,8 +177,6 @@ def soft_guess_from_rigid(gp_soft, rigid_solution, stiffness: float | None = Non
     over its collocation points.  ``k`` is the problem's stiffness guess unless given, clipped to
     the stiffness bounds [N m/rad].
     """
-    from biped_opt.ocp import Block
-
     nlp = gp_soft.nlp
     act = gp_soft.actuation_model
     if not act.is_elastic:
@@ -173,9 +210,6 @@ def _stiffness_guess(gp_soft, stiffness: float | None):
 def _node_derivative(traj):
     """(D, collocation method): D (c+1, c+1) is d/dt at the nodes [0, tau_1..tau_c] of an
     interval polynomial of ``traj`` (rows: evaluation node)."""
-    from biped_opt.ocp import DirectCollocation, Scheme
-    from biped_opt.ocp.collocation import _lagrange_derivative
-
     col = DirectCollocation(traj.degree, Scheme(traj.scheme))
     return _lagrange_derivative(col.nodes, col.nodes) / traj.h, col
 
@@ -222,14 +256,10 @@ def _lift_rigid_phase(gp_soft, traj, k: np.ndarray):
 
 def _seed_joint_stiffness(gp_rigid, seed) -> np.ndarray:
     """Per-joint stiffness [N m/rad] of a series-elastic seed (tied or per joint)."""
-    from biped_opt.dynamics import SeriesElasticActuation
-
     p = np.asarray(seed.parameters.get("stiffness", []), dtype=float).reshape(-1)
     robot = gp_rigid.robot
     act = SeriesElasticActuation(robot, tie_symmetric=p.size != robot.na)
     if p.size != act.np:
-        from biped_opt.errors import ProblemDefinitionError
-
         raise ProblemDefinitionError(
             f"soft warm start has {p.size} stiffness values; {robot.name!r} needs {robot.na} "
             f"(per joint) or {act.np} (per pair)"
@@ -288,18 +318,16 @@ def lift_across_actuations(gp, seed):
     Raises ProblemDefinitionError when the seed is not a half cycle of the same robot and gait
     (its phases, joints and actuators must match ``gp``'s).
     """
-    import copy
-
     kind = _seed_actuation(gp, seed)
-    target = "soft" if gp.actuation_model.is_elastic else "rigid"
-    if kind == target:
+    target = Actuation.SOFT if gp.actuation_model.is_elastic else Actuation.RIGID
+    if kind is target:
         return seed
     same_mesh = _same_mesh(gp, seed)
-    if target == "soft" and same_mesh:
+    if target is Actuation.SOFT and same_mesh:
         soft_guess_from_rigid(gp, seed)
         return None
     lifted = copy.deepcopy(seed)
-    if target == "soft":
+    if target is Actuation.SOFT:
         _, k_param, k = _stiffness_guess(gp, None)
         for name, tr in lifted.phases.items():
             tr.x, tr.xc, tr.u = _lift_rigid_phase(gp, seed.phases[name], k)
@@ -317,11 +345,9 @@ def lift_across_actuations(gp, seed):
     return lifted
 
 
-def _seed_actuation(gp, seed) -> str:
-    """The seed's actuation (``"rigid"`` or ``"soft"``) from its state size; a
+def _seed_actuation(gp, seed) -> Actuation:
+    """The seed's actuation from its state size; a
     ProblemDefinitionError if it is neither or its phases are not ``gp``'s."""
-    from biped_opt.errors import ProblemDefinitionError
-
     robot = gp.robot
     nq, na = robot.model.nq, robot.na
     names = [ph.name for ph in gp.phases]
@@ -331,7 +357,7 @@ def _seed_actuation(gp, seed) -> str:
             f"has {names}: a warm start must be a result of the same gait"
         )
     widths = sorted({tr.x.shape[1] for tr in seed.phases.values()})
-    sizes = {2 * nq: "rigid", 2 * nq + 2 * na: "soft"}
+    sizes = {2 * nq: Actuation.RIGID, 2 * nq + 2 * na: Actuation.SOFT}
     kind = sizes.get(widths[0]) if len(widths) == 1 else None
     if kind is None:
         raise ProblemDefinitionError(
@@ -344,8 +370,6 @@ def _seed_actuation(gp, seed) -> str:
 
 def _same_mesh(gp, seed) -> bool:
     """True when every phase of ``seed`` has ``gp``'s intervals, degree and scheme."""
-    from biped_opt.ocp import Block
-
     nlp = gp.nlp
     return all(
         seed.phases[ph.name].intervals == nlp.variables(ph, Block.U).indices.shape[0]
@@ -357,8 +381,6 @@ def _same_mesh(gp, seed) -> bool:
 
 def _write_guess(gp, seed) -> None:
     """Write a solution of ``gp``'s mesh and layout into ``gp.nlp.guess`` block by block."""
-    from biped_opt.ocp import Block
-
     nlp = gp.nlp
     for phase in gp.phases:
         tr = seed.phases[phase.name]

@@ -29,7 +29,7 @@ class Stride:
     """Stride of one half cycle.
 
     Attributes:
-        gait: walking or running.
+        gait: walking or running (the name of a user-defined gait schedule otherwise).
         speed: mean forward speed v [m/s].
         clearance: minimum swing-foot height f_h [m].
         leg_length: leg length l used for normalisation [m].
@@ -37,7 +37,7 @@ class Stride:
         half_period: duration of the half cycle T_h [s].
     """
 
-    gait: Gait
+    gait: Gait | str
     speed: float
     clearance: float
     leg_length: float
@@ -68,13 +68,33 @@ def stride_from_speed(
     except ValueError:
         valid = ", ".join(g.value for g in Gait)
         raise ProblemDefinitionError(f"unknown gait {gait!r}; valid gaits: {valid}") from None
+    return stride_from_law(gait, STRIDE_LAW[gait], speed, clearance, leg_length)
+
+
+def stride_from_law(
+    gait: Gait | str,
+    law: tuple[float, float],
+    speed: float,
+    clearance: float,
+    leg_length: float,
+) -> Stride:
+    """Step length and half period for a forward speed by a stride law ``(alpha, beta)`` of
+    eq. (14): ``L / l = alpha * v_hat**beta`` with ``v_hat = v / sqrt(g l)``.
+
+    Args:
+        gait: the gait's name (kept in the stride).
+        law: (alpha, beta) [-].
+        speed: forward speed v [m/s], > 0.
+        clearance: swing-foot clearance f_h [m], >= 0.
+        leg_length: leg length l [m], > 0.
+    """
     if not (math.isfinite(speed) and speed > 0):
         raise ProblemDefinitionError(f"speed must be a positive number of m/s, got {speed!r}")
     if not (math.isfinite(clearance) and clearance >= 0):
         raise ProblemDefinitionError(f"clearance must be >= 0 m, got {clearance!r}")
     if not (math.isfinite(leg_length) and leg_length > 0):
         raise ProblemDefinitionError(f"leg length must be > 0 m, got {leg_length!r}")
-    alpha, beta = STRIDE_LAW[gait]
+    alpha, beta = law
     v_hat = speed / math.sqrt(GRAVITY * leg_length)
     step = leg_length * alpha * v_hat**beta
     return Stride(

@@ -1,0 +1,91 @@
+"""Modelling choices of a gait problem that are not in the stride (:class:`GaitOptions`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from biped_opt.errors import ProblemDefinitionError
+from biped_opt.gaits.schedule import GaitSchedule, schedule_of
+from biped_opt.ocp import Scheme
+from biped_opt.vocabulary import Gait, RotorInertia
+
+__all__ = ["GaitOptions"]
+
+
+@dataclass(frozen=True)
+class GaitOptions:
+    """Modelling choices of a gait problem that are not in the stride.
+
+    Attributes:
+        intervals: collocation intervals per phase (None: the schedule's,
+            :attr:`GaitSchedule.intervals`).
+        degree: collocation polynomial degree c.
+        scheme: collocation points (Radau or Legendre).
+        friction: static friction coefficient mu of the ground [-].
+        stiffness_bounds: bounds of the SEA stiffness k [N m/rad].
+        stiffness_guess: initial guess of k [N m/rad].
+        resolution: largest relative error per collocation interval allowed for the fastest
+            spring mode of the series-elastic robot, ``|R(i omega h) - exp(i omega h)|`` with R the
+            scheme's stability function [-]; it caps the stiffness bounds so that omega_max h stays
+            below :meth:`DirectCollocation.resolved_step` (None: no cap).  Unresolved spring modes
+            let the optimiser exploit the discretisation error: the solution then satisfies the
+            collocation equations but not the dynamics between the points.
+        clearance_window: normalised time window of the swing phase in which the swing foot must
+            stay at least f_h above the ground (eq. (11) vi) [-].
+        min_phase_fraction: smallest fraction of T_h a phase may last [-], in (0, 0.5).  The
+            paper gives none; 0.08 is ours (``--min-phase-fraction``).
+        first_phase_fraction: initial guess of t_s / T_h [-]: a number, a dict per gait
+            (``{Gait.WALK: 0.8}``; gaits it does not name keep their schedule's) or None (the
+            schedule's :attr:`GaitSchedule.first_phase_fraction`: walk 0.8, run 0.15).
+        backend: symbolic multibody backend ("auto", "pinocchio", "builtin").
+        rotor_inertia: where a rigid actuator's motor inertia enters (:class:`RotorInertia`;
+            default the paper's ``LINK`` model, sec. 2.1).
+        velocity_limit: bound on the speed of every joint and motor [rad/s] (m/s for prismatic
+            joints), replacing the URDF's ``<limit velocity>``; ``math.inf`` removes it, None
+            keeps the URDF's (SoftLegs: 10 rad/s).  The paper bounds joint and motor speeds but
+            gives no value (eq. (11) iv-v).
+    """
+
+    intervals: tuple[int, ...] | None = None
+    degree: int = 3
+    scheme: Scheme = Scheme.RADAU
+    friction: float = 0.8
+    stiffness_bounds: tuple[float, float] = (1.0, 500.0)
+    stiffness_guess: float = 20.0
+    resolution: float | None = 1e-3
+    clearance_window: tuple[float, float] = (0.25, 0.75)
+    min_phase_fraction: float = 0.08
+    first_phase_fraction: float | dict | None = None
+    backend: str = "auto"
+    rotor_inertia: RotorInertia = RotorInertia.LINK
+    velocity_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "rotor_inertia", RotorInertia.parse(self.rotor_inertia, "rotor_inertia")
+        )
+        vl = self.velocity_limit
+        if vl is not None and not (float(vl) > 0):
+            raise ProblemDefinitionError(
+                f"velocity_limit must be > 0 [rad/s] (inf: no limit, None: the URDF's); got {vl}"
+            )
+        f = float(self.min_phase_fraction)
+        if not (0.0 < f < 0.5):
+            raise ProblemDefinitionError(
+                f"min_phase_fraction must lie in (0, 0.5) (a fraction of T_h); got {f}"
+            )
+
+    def phase_intervals(self, gait: Gait | str | GaitSchedule) -> tuple[int, ...]:
+        """Intervals of the phases: ``intervals``, or the schedule's defaults (walk (24, 8),
+        run (6, 30); see :data:`~biped_opt.gaits.schedule.WALK_SCHEDULE`)."""
+        if self.intervals is not None:
+            return self.intervals
+        return schedule_of(gait).intervals
+
+    def first_fraction(self, gait: Gait | str | GaitSchedule) -> float:
+        """Initial guess of the first phase's duration / T_h of a gait [-]."""
+        schedule = schedule_of(gait)
+        given = self.first_phase_fraction
+        if isinstance(given, dict):
+            given = given.get(schedule.name)
+        return schedule.first_phase_fraction if given is None else float(given)
