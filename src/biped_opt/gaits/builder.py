@@ -34,6 +34,7 @@ from biped_opt.gaits.schedule import (
     FootRole,
     GaitSchedule,
     Ground,
+    Liftoff,
     PhaseSchedule,
     Touchdown,
     schedule_of,
@@ -41,6 +42,7 @@ from biped_opt.gaits.schedule import (
 from biped_opt.gaits.stride import GRAVITY, Stride, stride_from_law
 from biped_opt.ocp import (
     BoundaryConstraint,
+    Continuity,
     DirectCollocation,
     FreeDuration,
     Impact,
@@ -194,13 +196,15 @@ def _stance(b: GaitSymbols, spec: PhaseSchedule) -> str | None:
 
 
 def _problem(b: GaitSymbols, schedule: GaitSchedule, stride: Stride, built, durations, intervals):
-    """The OCP of the built phases: impacts between them, the stiffness parameter of a soft
-    robot, the periodicity (its projection is set once the guess is known) and the cost scale
-    1 / (m g L) of eq. (7)."""
+    """The OCP of the built phases: impacts or continuity between them, the stiffness parameter
+    of a soft robot, the periodicity (its projection is set once the guess is known) and the
+    cost scale 1 / (m g L) of eq. (7)."""
     phases = [ph for ph, _, _ in built]
     transitions = [
-        _impact(b, td, schedule.phases[i + 1], phases[i], phases[i + 1], built[i + 1][1])
-        for i, td in enumerate(schedule.transitions)
+        Continuity(phases[i], phases[i + 1], name=tr.name)
+        if isinstance(tr, Liftoff)
+        else _impact(b, tr, schedule.phases[i + 1], phases[i], phases[i + 1], built[i + 1][1])
+        for i, tr in enumerate(schedule.transitions)
     ]
     parameters = []
     if b.act.is_elastic:

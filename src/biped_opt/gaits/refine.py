@@ -27,9 +27,9 @@ import numpy as np
 
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import GaitRequest, solve_gait
-from biped_opt.gaits.stride import Gait
 from biped_opt.ocp import SolverOptions
 from biped_opt.results import GaitResult
+from biped_opt.vocabulary import Gait, Status
 
 RESOLVED_DRIFT = 1e-3
 """Largest local re-simulation drift of a resolved gait (state units, see verify)."""
@@ -69,6 +69,7 @@ def capped_stiffness(result: GaitResult, options: GaitOptions) -> list[str]:
 
 
 def _drift(result: GaitResult) -> float:
+    """The result's local re-simulation drift (inf when it was not verified)."""
     v = result.meta.get("verification") or {}
     d = v.get("resim_drift_local")
     return float("inf") if d is None else float(d)
@@ -79,13 +80,18 @@ def refined_options(options: GaitOptions, gait: Gait | str) -> GaitOptions:
     intervals of both phases."""
     if options.degree < MAX_DEGREE:
         return replace(options, degree=MAX_DEGREE)
-    n1, n2 = options.phase_intervals(Gait(gait))
-    return replace(options, intervals=(2 * n1, 2 * n2))
+    return replace(options, intervals=_doubled(options, gait))
+
+
+def _doubled(options: GaitOptions, gait: Gait | str) -> tuple[int, ...]:
+    """Twice the intervals of every phase."""
+    return tuple(2 * n for n in options.phase_intervals(gait))
 
 
 def _round_record(result: GaitResult, options: GaitOptions, reasons: list[str]) -> dict:
+    """One entry of ``meta["mesh_refinement"]``."""
     return {
-        "intervals": list(options.phase_intervals(Gait(result.meta["gait"]))),
+        "intervals": list(options.phase_intervals(result.meta["gait"])),
         "degree": int(options.degree),
         "status": result.status,
         "cot": result.cot,
@@ -132,7 +138,8 @@ def solve_resolved(
         options = refined_options(options, request.gait)
         result = solve_gait(robot, request, options, solver, warm_start=result, verify=True)
     result.meta["mesh_refinement"] = history
-    result.meta["resolved"] = bool(result.status == "optimal" and not history[-1]["refine_because"])
+    resolved = result.status == Status.OPTIMAL and not history[-1]["refine_because"]
+    result.meta["resolved"] = bool(resolved)
     return result
 
 
@@ -144,14 +151,15 @@ def _start_mesh(options: GaitOptions, warm_start, gait) -> GaitOptions:
     if not rounds or warm_start.meta.get("gait") != Gait(gait).value:
         return options
     last = rounds[-1]
-    n_given = options.phase_intervals(Gait(gait))
+    n_given = options.phase_intervals(gait)
     n_seed = tuple(int(n) for n in last["intervals"])
     if int(last["degree"]) < options.degree or sum(n_seed) < sum(n_given):
         return options
     return replace(options, degree=int(last["degree"]), intervals=n_seed)
 
 
-def _refine_reasons(result: GaitResult, options: GaitOptions, refinement: Refinement):
+def _refine_reasons(result: GaitResult, options: GaitOptions, refinement: Refinement) -> list[str]:
+    """Why a converged result needs a finer mesh (empty: it does not)."""
     if not result.success:
         return []
     reasons = [f"stiffness {label} on the mesh cap" for label in capped_stiffness(result, options)]
@@ -182,8 +190,7 @@ def mesh_check(
     """
     m = result.meta
     gait = Gait(m["gait"])
-    n1, n2 = options.phase_intervals(gait)
-    fine_options = replace(options, intervals=(2 * n1, 2 * n2))
+    fine_options = replace(options, intervals=_doubled(options, gait))
     request = GaitRequest(m["gait"], m["actuation"], m["speed"], m["clearance"])
     fine = solve_gait(robot, request, fine_options, solver, warm_start=result, verify=False)
     cot_change = abs(fine.cot - result.cot) / abs(result.cot)
@@ -193,7 +200,7 @@ def mesh_check(
         k1 = np.array([fine.meta["stiffness"][j] for j in m["stiffness"]], dtype=float)
         k_change = float(np.max(np.abs(k1 - k0) / np.abs(k0)))
     return {
-        "intervals": [2 * n1, 2 * n2],
+        "intervals": list(fine_options.intervals),
         "degree": int(options.degree),
         "status": fine.status,
         "cot": fine.cot,

@@ -33,9 +33,11 @@ __all__ = [
     "GaitSchedule",
     "Ground",
     "Invariants",
+    "Liftoff",
     "PeriodicitySchedule",
     "PhaseSchedule",
     "Touchdown",
+    "Transition",
     "schedule_of",
 ]
 
@@ -133,6 +135,20 @@ class Touchdown:
 
 
 @dataclass(frozen=True)
+class Liftoff:
+    """A foot leaves the ground: all states are continuous across the transition.
+
+    Attributes:
+        name: name of the transition.
+    """
+
+    name: str
+
+
+Transition = Touchdown | Liftoff
+
+
+@dataclass(frozen=True)
 class PhaseSchedule:
     """One phase of a half cycle.
 
@@ -192,7 +208,7 @@ class GaitSchedule:
 
     name: Gait | str
     phases: tuple[PhaseSchedule, ...]
-    transitions: tuple[Touchdown, ...]
+    transitions: tuple[Transition, ...]
     periodicity: PeriodicitySchedule
     first_phase_fraction: float
     stride_law: tuple[float, float]
