@@ -16,6 +16,7 @@ from scipy.optimize import least_squares
 
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.model.planar import frame_planar_pose, loop_residual
+from biped_opt.vocabulary import FootKind
 
 
 @dataclass(frozen=True)
@@ -58,25 +59,8 @@ def solve_posture(
             f"no foot named {sorted(unknown)}; the robot's feet are {sorted(feet)}"
         )
     q0 = np.array(robot.q_reference() if q_start is None else q_start, dtype=float)
-
-    def residual(q: np.ndarray, weight: float = 1.0) -> np.ndarray:
-        rows: list[float] = []
-        for name, target in targets.items():
-            pose = frame_planar_pose(model, data, q, feet[name].frame)
-            rows += [pose[0] - target.x, pose[1] - target.z]
-            if target.pitch is not None and feet[name].kind == "flat":
-                rows.append(pose[2] - target.pitch)
-        rows += list(loop_residual(robot, q))
-        rows.append(10.0 * (q[2] - base_pitch))
-        hard = weight * np.asarray(rows)
-        return np.concatenate([hard, regularisation * (q[3:] - q0[3:])])
-
-    lower = np.full(model.nq, -np.inf)
-    upper = np.full(model.nq, np.inf)
-    finite = np.isfinite(model.lowerPositionLimit) & np.isfinite(model.upperPositionLimit)
-    finite[:3] = False
-    lower[finite] = model.lowerPositionLimit[finite]
-    upper[finite] = model.upperPositionLimit[finite]
+    residual = _residual(robot, data, feet, targets, q0, regularisation, base_pitch)
+    lower, upper = _joint_limits(model)
     x0 = np.clip(q0, lower + 1e-9, upper - 1e-9)
     # A soft pass finds the posture near the reference, a stiff pass makes the task rows exact.
     q = x0
@@ -99,6 +83,37 @@ def solve_posture(
             f"(residual {np.max(np.abs(hard)):.2e} m); try a shorter step or lower clearance"
         )
     return q
+
+
+def _residual(robot, data, feet, targets, q0, regularisation: float, base_pitch: float):
+    """Residual of :func:`solve_posture`: weighted task rows (foot targets [m, rad], loop
+    closures, trunk pitch), then the soft pull of the joint coordinates towards ``q0``."""
+    model = robot.model
+
+    def residual(q: np.ndarray, weight: float = 1.0) -> np.ndarray:
+        rows: list[float] = []
+        for name, target in targets.items():
+            pose = frame_planar_pose(model, data, q, feet[name].frame)
+            rows += [pose[0] - target.x, pose[1] - target.z]
+            if target.pitch is not None and feet[name].kind == FootKind.FLAT:
+                rows.append(pose[2] - target.pitch)
+        rows += list(loop_residual(robot, q))
+        rows.append(10.0 * (q[2] - base_pitch))
+        hard = weight * np.asarray(rows)
+        return np.concatenate([hard, regularisation * (q[3:] - q0[3:])])
+
+    return residual
+
+
+def _joint_limits(model) -> tuple[np.ndarray, np.ndarray]:
+    """Finite position limits of the joints; the floating base (x, z, pitch) is free."""
+    lower = np.full(model.nq, -np.inf)
+    upper = np.full(model.nq, np.inf)
+    finite = np.isfinite(model.lowerPositionLimit) & np.isfinite(model.upperPositionLimit)
+    finite[:3] = False
+    lower[finite] = model.lowerPositionLimit[finite]
+    upper[finite] = model.upperPositionLimit[finite]
+    return lower, upper
 
 
 def interpolate_postures(
