@@ -353,7 +353,7 @@ def _seed_actuation(gp, seed) -> Actuation:
     names = [ph.name for ph in gp.phases]
     if sorted(seed.phases) != sorted(names):
         raise ProblemDefinitionError(
-            f"warm start has phases {sorted(seed.phases)}; this {gp.stride.gait.value} problem "
+            f"warm start has phases {sorted(seed.phases)}; this {gp.gait} problem "
             f"has {names}: a warm start must be a result of the same gait"
         )
     widths = sorted({tr.x.shape[1] for tr in seed.phases.values()})
