@@ -10,12 +10,8 @@ import pytest
 
 from biped_opt import load_robot
 from biped_opt.gaits.builder import GaitOptions, build_gait
-from biped_opt.gaits.verify import (
-    NumericPhaseDynamics,
-    _lagrange_values_and_derivatives,
-    perturbed_controls,
-    verify_gait,
-)
+from biped_opt.gaits.fine_defect import lagrange_values_and_derivatives
+from biped_opt.gaits.verify import NumericPhaseDynamics, perturbed_controls, verify_gait
 from biped_opt.ocp import SolverOptions, solve
 
 SPEED, CLEARANCE = 0.4, 0.01
@@ -106,7 +102,7 @@ def test_numeric_dynamics_match_casadi_explicit_and_impact(robot, actuation):
 def test_lagrange_derivative_is_exact_on_polynomials():
     nodes = np.array([0.0, 0.155, 0.645, 1.0])
     s = np.linspace(0.01, 0.99, 7)
-    val, der = _lagrange_values_and_derivatives(nodes, s)
+    val, der = lagrange_values_and_derivatives(nodes, s)
     coeffs = np.array([0.3, -1.2, 2.0, 0.7])  # cubic, exactly representable
     assert np.allclose(val @ np.polyval(coeffs, nodes), np.polyval(coeffs, s), atol=1e-13)
     assert np.allclose(der @ np.polyval(coeffs, nodes), np.polyval(np.polyder(coeffs), s))

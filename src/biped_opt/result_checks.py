@@ -1,11 +1,13 @@
 """Validation of a result's metadata and arrays against each other (used by every reader).
 
-:func:`check_result` checks the schema of result.json (format version, keys, value types and
-ranges), the solution block, the arrays of result.npz (present, numeric, finite, of the shapes
-that the json's state sizes, phase degrees and collocation schemes imply) and their
-consistency: the phase durations add up to ``half_period``, the knots ``tau`` are the
-collocation points of the recorded degree and scheme, both files carry the same ``result_id``.
-"""
+:func:`check_result` checks the schema of result.json (format and format version, keys, value
+types and ranges), its typed records (the metrics, active bounds and verification parse as
+:class:`~biped_opt.result_types.GaitMetrics`, :class:`~biped_opt.result_types.ActiveBounds` and
+:class:`~biped_opt.result_verification.Verification`), the solution block, the arrays of
+result.npz (present, numeric, finite, of the shapes that the json's state sizes, phase degrees
+and collocation schemes imply) and their consistency: the phase durations add up to
+``half_period``, the knots ``tau`` are the collocation points of the recorded degree and scheme,
+both files carry the same ``result_id``."""
 
 from __future__ import annotations
 
@@ -17,9 +19,19 @@ import casadi as ca
 import numpy as np
 
 from biped_opt.errors import DamagedResultError
-from biped_opt.ocp.solution import Status, Timings
+from biped_opt.ocp.solution import Timings
+from biped_opt.result_fields import PARSE_ERRORS
+from biped_opt.result_types import ActiveBounds, GaitMetrics
+from biped_opt.result_verification import Verification
+from biped_opt.vocabulary import Actuation, Gait, Status
 
 FORMAT = "biped_opt.gait/1"
+"""The kind of file: a biped_opt gait result (its layout of json and npz)."""
+FORMAT_VERSION = 2
+"""Version of the content of result.json within :data:`FORMAT`.  1: files without a
+``format_version`` key (metadata written as collected); 2: written from the typed records
+(:class:`~biped_opt.result_types.GaitMetrics`, :class:`~biped_opt.result_verification.
+Verification`), every metric key present (null when not measured).  Both are read."""
 SOLUTION_FORMAT = "biped_opt.ocp.Solution/1"
 REQUIRED_KEYS = (
     "status",
@@ -73,13 +85,23 @@ def check_schema(meta: dict[str, Any], path: Path) -> None:
         if isinstance(fmt, str) and fmt.startswith("biped_opt.gait/"):
             raise _fail(path, f"format {fmt!r} is another version; this version reads {FORMAT!r}")
         raise _fail(path, f"format is {fmt!r}, not {FORMAT!r}: not a biped_opt gait result")
+    version = meta.get("format_version", 1)
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise _fail(path, f"format_version is {version!r}; valid: an integer >= 1")
+    if version > FORMAT_VERSION:
+        raise _fail(
+            path,
+            f"format_version {version} is from a newer biped_opt; this version reads "
+            f"1 to {FORMAT_VERSION}",
+        )
     missing = [k for k in (*REQUIRED_KEYS, *STATE_KEYS) if k not in meta]
     if missing:
         raise _fail(path, f"lacks the keys {missing}; a complete result has {list(REQUIRED_KEYS)}")
     statuses = [s.value for s in Status]
     if meta["status"] not in statuses:
         raise _fail(path, f"status is {meta['status']!r}; valid: one of {statuses}")
-    for key, valid in (("gait", ("walk", "run")), ("actuation", ("rigid", "soft"))):
+    for key, kind in (("gait", Gait), ("actuation", Actuation)):
+        valid = [m.value for m in kind]
         if meta[key] not in valid:
             raise _fail(path, f"{key} is {meta[key]!r}; valid: one of {list(valid)}")
     _number(path, meta, "half_period", minimum=0.0, strict=True)
@@ -199,7 +221,7 @@ def check_arrays(
     """Every array the json implies exists with the right shape and finite values."""
     sol_phases = check_phases(meta, jpath)
     nq, nv, na = int(meta["nq"]), int(meta["nv"]), int(meta["na"])
-    nx = nq + nv + (2 * na if meta["actuation"] == "soft" else 0)
+    nx = nq + nv + (2 * na if meta["actuation"] == Actuation.SOFT else 0)
     for i, sp in enumerate(sol_phases):
         pre = f"solution.phase{i}/"
         tau = _array(npath, arrays, pre + "tau", 1)
@@ -241,11 +263,32 @@ def check_arrays(
             raise _fail(npath, f"samples.q has shape {q.shape}; valid: ({t.shape[0]}, {nq})")
 
 
+def parse_typed_fields(
+    meta: dict[str, Any],
+) -> tuple[GaitMetrics, ActiveBounds, Verification | None]:
+    """The typed records of a result's metadata (TypeError / ValueError when malformed)."""
+    ver = meta.get("verification")
+    return (
+        GaitMetrics.from_meta(meta),
+        ActiveBounds.from_dict(meta.get("active_bounds")),
+        None if ver is None else Verification.from_dict(ver),
+    )
+
+
+def check_typed_fields(meta: dict[str, Any], path: Path) -> None:
+    """The metrics, active bounds and verification of result.json parse as their records."""
+    try:
+        parse_typed_fields(meta)
+    except PARSE_ERRORS as exc:
+        raise _fail(path, str(exc)) from None
+
+
 def check_result(
     meta: dict[str, Any], arrays: dict[str, np.ndarray], jpath: Path, npath: Path
 ) -> None:
     """All checks of this module; raises DamagedResultError naming the file and the field."""
     check_schema(meta, jpath)
+    check_typed_fields(meta, jpath)
     check_arrays(meta, arrays, jpath, npath)
     json_id, npz_id = meta.get("result_id"), arrays.get(_ID_KEY)
     if json_id is not None or npz_id is not None:

@@ -9,6 +9,7 @@ Viewers and plots read results only; nothing here builds an NLP.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,43 +18,139 @@ import numpy as np
 
 from biped_opt.errors import ResultFileError
 from biped_opt.ocp import Solution
-from biped_opt.result_checks import FORMAT, REQUIRED_KEYS
+from biped_opt.result_checks import (
+    FORMAT,
+    FORMAT_VERSION,
+    REQUIRED_KEYS,
+    parse_typed_fields,
+)
 from biped_opt.result_io import read_result_files, result_folder, write_result_files
+from biped_opt.result_types import ActiveBounds, GaitMetrics
+from biped_opt.result_verification import Verification, weight_torque
+from biped_opt.vocabulary import Actuation, Gait, Status
 
-__all__ = ["FORMAT", "REQUIRED_KEYS", "GaitResult"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "REQUIRED_KEYS", "GaitResult"]
 
 
 @dataclass
 class GaitResult:
     """A solved (or failed) half-cycle gait.
 
+    ``meta`` is the flat JSON-able record that ``result.json`` holds; the typed fields
+    (:attr:`status`, :attr:`metrics`, :attr:`verification`, :attr:`active_bounds` and the
+    identity :attr:`gait`, :attr:`actuation`, :attr:`speed`, :attr:`clearance`,
+    :attr:`robot_name`) are parsed from it on every access, so they always agree with it, also
+    after ``meta`` was changed in place.  :meth:`save` writes ``result.json`` from the typed
+    fields.
+
     Attributes:
         meta: JSON-able metadata; at least :data:`REQUIRED_KEYS`, plus the robot source, the
             phase sequence (name, start [s], end [s], feet in contact), state layout, stiffness
             per joint [N m/rad] (None when rigid), K_zz statistics [N/m] and the verification.
         solution: the NLP solution (polynomial trajectories of every phase).
+        extra: facts about this object that are not saved (``folder``: where it was loaded from).
     """
 
     meta: dict[str, Any]
     solution: Solution
     extra: dict[str, Any] = field(default_factory=dict)
 
-    # ------------------------------------------------------------------ queries
+    @classmethod
+    def from_meta(
+        cls,
+        meta: dict[str, Any],
+        solution: Solution,
+        verification: Verification | None = None,
+    ) -> GaitResult:
+        """A result whose typed fields are checked now (a malformed value raises TypeError or
+        ValueError naming the key), with ``verification`` recorded when given."""
+        result = cls(meta=meta, solution=solution)
+        if verification is not None:
+            result.verification = verification
+        parse_typed_fields(result.meta)
+        return result
+
+    # ------------------------------------------------------------------ identity
     @property
-    def status(self) -> str:
-        """``"optimal"``, ``"acceptable"``, ``"infeasible"``, ``"max_iter"``, ..."""
-        return str(self.meta["status"])
+    def gait(self) -> Gait:
+        """Walking or running."""
+        return Gait.parse(self.meta["gait"])
+
+    @property
+    def actuation(self) -> Actuation:
+        """Rigid or series-elastic (soft) actuation."""
+        return Actuation.parse(self.meta["actuation"])
+
+    @property
+    def speed(self) -> float:
+        """Average forward speed v [m/s]."""
+        return float(self.meta["speed"])
+
+    @property
+    def clearance(self) -> float:
+        """Swing-foot clearance f_h [m]."""
+        return float(self.meta["clearance"])
+
+    @property
+    def robot_name(self) -> str | None:
+        """Name of the robot the gait was solved for."""
+        name = self.meta.get("robot")
+        return None if name is None else str(name)
+
+    # ------------------------------------------------------------------ outcome
+    @property
+    def status(self) -> Status:
+        """How the solve ended (:class:`~biped_opt.vocabulary.Status`; compares equal to its
+        string value, ``"optimal"``, ``"acceptable"``, ``"max_iter"``, ...)."""
+        return Status.parse(self.meta["status"], "status")
+
+    @property
+    def converged(self) -> bool:
+        """True when IPOPT converged (optimal or acceptable)."""
+        return self.status.converged
 
     @property
     def success(self) -> bool:
-        """True when IPOPT converged (optimal or acceptable)."""
-        return self.status in ("optimal", "acceptable")
+        """Alias of :attr:`converged`."""
+        return self.converged
+
+    @property
+    def metrics(self) -> GaitMetrics:
+        """Every figure of the solve (:class:`~biped_opt.result_types.GaitMetrics`)."""
+        return GaitMetrics.from_meta(self.meta)
+
+    @property
+    def active_bounds(self) -> ActiveBounds:
+        """The bounds the solution sits on."""
+        return ActiveBounds.from_dict(self.meta.get("active_bounds"))
+
+    @property
+    def verification(self) -> Verification | None:
+        """The independent verification (None when it did not run)."""
+        record = self.meta.get("verification")
+        return None if record is None else Verification.from_dict(record)
+
+    @verification.setter
+    def verification(self, value: Verification | Mapping[str, Any] | None) -> None:
+        if isinstance(value, Mapping):
+            value = Verification.from_dict(value)
+        self.meta["verification"] = None if value is None else value.to_dict()
+
+    @property
+    def verified(self) -> bool | None:
+        """Whether every verification check passes (None when the verification did not run);
+        see :meth:`~biped_opt.result_verification.Verification.checks`."""
+        ver = self.verification
+        if ver is None:
+            return None
+        m = self.metrics
+        return ver.passed(weight_torque(m.mass, m.leg_length))
 
     @property
     def cot(self) -> float:
-        """Cost of Transport of eq. (7) over the half cycle [-] (NaN when not finite)."""
-        value = self.meta["cot"]
-        return float("nan") if value is None else float(value)
+        """Cost of Transport of eq. (7) over the half cycle [N m s] (NaN when not finite)."""
+        value = self.metrics.effort_cot
+        return float("nan") if value is None else value
 
     @property
     def half_period(self) -> float:
@@ -97,7 +194,7 @@ class GaitResult:
         """Split states (n, nx) into q, v (and theta, dtheta for SEAs)."""
         nq, nv, na = self.meta["nq"], self.meta["nv"], self.meta["na"]
         out = {"q": x[:, :nq]}
-        if self.meta["actuation"] == "soft":
+        if self.actuation is Actuation.SOFT:
             out["theta"] = x[:, nq : nq + na]
             out["v"] = x[:, nq + na : nq + na + nv]
             out["dtheta"] = x[:, nq + na + nv :]
@@ -112,6 +209,24 @@ class GaitResult:
         return t, self.sample(t)["q"]
 
     # ------------------------------------------------------------------ persistence
+    def to_record(self) -> dict[str, Any]:
+        """The metadata of ``result.json``: ``meta`` with the typed fields written back from
+        their parsed values and ``format_version`` = :data:`FORMAT_VERSION`."""
+        out = dict(self.meta)
+        out["status"] = self.status.value
+        out["gait"] = self.gait.value
+        out["actuation"] = self.actuation.value
+        out["speed"] = self.speed
+        out["clearance"] = self.clearance
+        out.update(self.metrics.to_dict())
+        ver = self.verification
+        if ver is not None or "verification" in out:
+            out["verification"] = None if ver is None else ver.to_dict()
+        if "active_bounds" in out:
+            out["active_bounds"] = self.active_bounds.to_dict()
+        out["format_version"] = FORMAT_VERSION
+        return out
+
     def save(self, folder: str | Path) -> Path:
         """Write ``result.json`` and ``result.npz`` into ``folder`` as one unit.
 
@@ -123,7 +238,7 @@ class GaitResult:
         arrays = {f"solution.{k}": v for k, v in arrays.items()}
         arrays["samples.t"] = t
         arrays["samples.q"] = q
-        meta = dict(self.meta, format=FORMAT, solution=sol_meta)
+        meta = dict(self.to_record(), format=FORMAT, solution=sol_meta)
         meta.pop("result_id", None)
         record = meta.get("robot_record")
         urdf = None

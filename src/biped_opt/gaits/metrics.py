@@ -23,15 +23,22 @@ cannot see where ``u_i omega_i`` changes sign.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from biped_opt.gaits.stride import GRAVITY
-from biped_opt.gaits.verify import LOOP_GAP_LIMIT
 from biped_opt.ocp.collocation import lagrange_matrix
+from biped_opt.result_types import EFFORT_COT_UNIT
+from biped_opt.result_verification import (
+    DEFECT_LIMIT,
+    DRIFT_LIMIT,
+    LOOP_GAP_LIMIT,
+    Verification,
+    weight_torque,
+)
+from biped_opt.vocabulary import Status, is_converged
 
 __all__ = [
     "DEFECT_LIMIT",
@@ -39,15 +46,14 @@ __all__ = [
     "EFFORT_COT_UNIT",
     "EXIT_ACCEPTABLE",
     "EXIT_UNVERIFIED",
+    "LOOP_GAP_LIMIT",
     "gait_metrics",
     "gait_verdict",
     "motor_power",
     "phase_power",
+    "relative_defect",
     "work",
 ]
-
-EFFORT_COT_UNIT = "N m s"
-"""Unit of the paper's eq. (7) objective ``int ||u||^2 dt / (m g L)``."""
 
 SAMPLES_PER_INTERVAL = 16
 
@@ -122,21 +128,8 @@ def gait_metrics(gp, solution) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------- verdict
 
-DRIFT_LIMIT = 1e-2
-"""Largest local re-simulation drift of a verified gait (``resim_drift_local``: infinity norm
-of the state error after re-simulating one collocation interval, in the states' own units [m],
-[rad], [m/s], [rad/s]); the same value as :data:`biped_opt.gaits.verify.CONSISTENT_DRIFT`."""
-
-DEFECT_LIMIT = 0.1
-"""Largest relative fine-grid defect of a verified gait: the dynamics rows of the DAE residual
-between the collocation points (``fine_defect_blocks``' ``link_dynamics`` and
-``motor_dynamics`` [N m]) divided by the weight torque ``m g l`` of the robot (l: leg length).
-Between the collocation points the residual is interpolation error of order h^c, not zero: on
-SoftLegs at 0.4 m/s, f_h 0.01 m it is 4e-5 (rigid walk) and 3e-2 (soft walk, whose spring
-modes are at the edge of what the mesh resolves, drift 7e-3).  The limit flags dynamics that
-are grossly wrong between the nodes (a torque error of a tenth of the weight torque); the
-re-simulation drift is the finer check."""
-
+# The limits of a verified gait (DRIFT_LIMIT, DEFECT_LIMIT, LOOP_GAP_LIMIT) and the checks
+# against them are defined in biped_opt.result_verification and re-exported here.
 
 EXIT_ACCEPTABLE = 3
 """Exit status of ``biped-opt solve`` when IPOPT stopped at its acceptable level (verified)."""
@@ -147,64 +140,45 @@ EXIT_UNVERIFIED = 4
 
 def relative_defect(meta: Mapping[str, Any]) -> float | None:
     """The fine-grid dynamics defect relative to ``m g l`` (see :data:`DEFECT_LIMIT`)."""
-    ver = meta.get("verification") or {}
-    scale = float(meta.get("mass") or 0.0) * GRAVITY * float(meta.get("leg_length") or 0.0)
-    values = [
-        blocks[name]
-        for ph in (ver.get("phases") or {}).values()
-        for blocks in [ph.get("fine_defect_blocks") or {}]
-        for name in ("link_dynamics", "motor_dynamics")
-        if name in blocks
-    ]
-    if not values or scale <= 0.0:
+    ver = meta.get("verification")
+    if not ver:
         return None
-    return max(values) / scale
-
-
-def _loop_gap(ver: Mapping[str, Any]) -> float | None:
-    """The verification's loop-closure gap [m] (:func:`~biped_opt.gaits.verify.
-    loop_closure_residual`), None when absent or 0 (a robot without loops)."""
-    gap = ver.get("loop_gap")
-    return float(gap) if isinstance(gap, int | float) and gap > 0.0 else None
+    scale = weight_torque(meta.get("mass"), meta.get("leg_length"))
+    return Verification.from_dict(ver).relative_defect(scale)
 
 
 def gait_verdict(meta: Mapping[str, Any]) -> tuple[str, int]:
     """One line saying how the solve ended, whether the gait is verified, which bounds are
     active; and the exit status of ``biped-opt solve`` (0 optimal and verified or not checked,
     1 failed, :data:`EXIT_ACCEPTABLE`, :data:`EXIT_UNVERIFIED`)."""
-    status = str(meta.get("status"))
-    converged = status in ("optimal", "acceptable")
-    head = (status if converged else f"failed ({status})") + _stages_text(meta.get("stages"))
-    ver = meta.get("verification")
-    checks, failed = [], False
-    if ver:
-        gap, rel = _loop_gap(ver), relative_defect(meta)
-        for name, value, limit, unit in (
-            ("drift", float(ver.get("resim_drift_local", math.inf)), DRIFT_LIMIT, ""),
-            ("loop gap", gap, LOOP_GAP_LIMIT, " m"),
-            ("defect", rel, DEFECT_LIMIT, " m g l"),
-        ):
-            if value is None:
-                continue
-            ok = value <= limit
-            checks.append(f"{name} {value:.1e} {'<=' if ok else '>'} {limit:g}{unit}")
-            failed |= not ok
-        verdict = ("NOT verified" if failed else "verified") + f" ({', '.join(checks)})"
+    status = meta.get("status")
+    converged = is_converged(status)
+    head = (str(status) if converged else f"failed ({status})") + _stages_text(meta.get("stages"))
+    record = meta.get("verification")
+    failed = False
+    if record:
+        checks = Verification.from_dict(record).checks(
+            weight_torque(meta.get("mass"), meta.get("leg_length"))
+        )
+        failed = not all(c.ok for c in checks)
+        verdict = ("NOT verified" if failed else "verified") + (
+            f" ({', '.join(c.text() for c in checks)})"
+        )
     else:
         verdict = "not verified (check skipped)" if converged else "not verified"
     line = f"{head}; {verdict}; active bounds: {_bounds_text(meta.get('active_bounds') or {})}"
     if not converged:
         return line, 1
-    if ver and failed:
+    if record and failed:
         return line, EXIT_UNVERIFIED
-    return line, EXIT_ACCEPTABLE if status == "acceptable" else 0
+    return line, EXIT_ACCEPTABLE if status == Status.ACCEPTABLE else 0
 
 
 def _stages_text(stages) -> str:
     """ " (IPOPT calls: 2 max_iter, 3 optimal)" when some call of a staged solve did not end
     optimal, else ""."""
     statuses = [st["status"] for st in stages or () if "status" in st]
-    if all(st == "optimal" for st in statuses):
+    if all(st == Status.OPTIMAL for st in statuses):
         return ""
     counts = {st: statuses.count(st) for st in dict.fromkeys(statuses)}
     return " (IPOPT calls: " + ", ".join(f"{n} {st}" for st, n in counts.items()) + ")"
