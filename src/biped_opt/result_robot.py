@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from biped_opt.errors import ResultFileError, RobotNotFoundError
 from biped_opt.result_io import ROBOT_COPY
+from biped_opt.vocabulary import Actuation
 
 if TYPE_CHECKING:
     from biped_opt.model.robot import Robot
@@ -155,7 +156,9 @@ def check_warm_start(
             f"nq={robot.nq}, actuated {list(robot.actuated_joints)}; give a result of the same "
             "robot"
         )
-    if actuation is not None and meta["actuation"] != actuation:
+    if actuation is not None and Actuation.parse(meta["actuation"]) is not Actuation.parse(
+        actuation
+    ):
         raise ResultFileError(
             f"warm start {where}: a {meta['actuation']} result cannot seed a {actuation} solve "
             f"(their states differ); give a {actuation} result, or none (a soft solve is then "

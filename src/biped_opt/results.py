@@ -4,6 +4,11 @@ A :class:`GaitResult` is written to a folder as ``result.json`` (metadata and me
 by any tool) and ``result.npz`` (the full NLP solution, from which every trajectory is sampled
 again after loading, and a uniform sampling of q for viewers that do not want to interpolate).
 Viewers and plots read results only; nothing here builds an NLP.
+
+The json is written from the result's typed fields (:class:`~biped_opt.result_types.
+GaitMetrics`, :class:`~biped_opt.result_verification.Verification`, ...) and carries
+``format_version`` (:data:`~biped_opt.result_checks.FORMAT_VERSION`); files without it, written
+before it existed, are read as version 1.
 """
 
 from __future__ import annotations

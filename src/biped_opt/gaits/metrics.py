@@ -5,8 +5,8 @@ Two costs of transport, which are different quantities:
 * ``effort_cot`` -- the objective of "Analysis of series elasticity in locomotion of a planar
   bipedal robot", eq. (7), which that paper calls its Cost of Transport:
   ``J = int ||u||^2 dt / (m g L)`` over the half cycle, in [N m s] (squared torque per weight
-  and distance, a proxy of electrical energy, not dimensionless).  ``result.json`` also keeps it
-  under its old name ``cot``.
+  and distance, a proxy of electrical energy, not dimensionless).  ``result.json`` also writes
+  it as ``cot``.
 * ``mechanical_cot`` -- the dimensionless mechanical Cost of Transport of the legged-locomotion
   literature: positive mechanical work of the actuators per weight and distance,
   ``W+ / (m g L)`` with ``W+ = sum_i int max(u_i omega_i, 0) dt`` [J] (each actuator's positive
