@@ -9,22 +9,17 @@ import pandas as pd
 import pytest
 
 from biped_opt.errors import ProblemDefinitionError
-from biped_opt.study import (
-    Case,
-    Table,
+from biped_opt.study import Case, Table, build_grid, default_grid, summarize
+from biped_opt.study.analysis import (
     best_cot,
-    build_grid,
-    chains,
     converged_speeds,
-    default_grid,
     max_walk_saving,
     rigid_to_soft_speed,
-    speed_range,
-    summarize,
-    transition_speed,
     walk_saving,
     walk_to_run_speed,
 )
+from biped_opt.study.crossing import transition_speed
+from biped_opt.study.grid import chains, speed_range
 
 # ---------------------------------------------------------------------------------- grid
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from biped_opt.errors import ProblemDefinitionError
-from biped_opt.study import Case, StudySettings, Table, build_grid, run_study, run_sweep
+from biped_opt.study import Case, StudySettings, Table, build_grid, run_study
 from biped_opt.study.analysis import relaxation_violations, repair_relaxation, summarize
 from biped_opt.study.multistart import (
     MAX_INTERRUPTIONS,
@@ -24,7 +24,7 @@ from biped_opt.study.multistart import (
     multistart_summary,
     run_multistart,
 )
-from biped_opt.study.sweep import CaseResult, PayloadIO, case_path
+from biped_opt.study.sweep import CaseResult, PayloadIO, case_path, run_sweep
 
 FACTOR = {"A": 1.0, "B": 0.8, "C": 0.5}
 DRIFT = {"A": 1e-4, "B": 1e-4, "C": 0.5}  # C: not dynamically consistent
@@ -359,7 +359,7 @@ POINTFOOT = Path(__file__).parent / "data" / "pointfoot_biped.urdf"
 
 
 def test_cli_passes_multistart_and_rounds(monkeypatch, tmp_path, capsys):
-    import biped_opt.study.runner as runner
+    import biped_opt.commands.study as command
     from biped_opt.cli import main
 
     seen = {}
@@ -368,7 +368,7 @@ def test_cli_passes_multistart_and_rounds(monkeypatch, tmp_path, capsys):
         seen.update(kwargs, cases=list(cases))
         raise KeyboardInterrupt  # stop before anything is solved
 
-    monkeypatch.setattr(runner, "run_study", fake_run_study)
+    monkeypatch.setattr(command, "run_study", fake_run_study)
     args = ["study", "--out", str(tmp_path), "--quick", "--no-progress", "--multistart"]
     assert main([*args, "--rounds", "3"]) == 130
     assert seen["multistart"] is True and seen["rounds"] == 3 and len(seen["cases"]) == 12

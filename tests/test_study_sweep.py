@@ -22,16 +22,9 @@ import pytest
 from scipy.optimize import minimize, rosen, rosen_der
 
 from biped_opt.errors import SolverError
-from biped_opt.study import (
-    CaseResult,
-    PayloadIO,
-    Table,
-    build_grid,
-    run_sweep,
-    summarize,
-    transition_speed,
-)
-from biped_opt.study.sweep import case_path
+from biped_opt.study import Table, build_grid, summarize
+from biped_opt.study.crossing import transition_speed
+from biped_opt.study.sweep import CaseResult, PayloadIO, case_path, run_sweep
 
 DIM = 4
 TESTS_DIR = Path(__file__).resolve().parent

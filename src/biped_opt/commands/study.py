@@ -16,9 +16,8 @@ Resume: every case is written to DIR/cases/<case id>.json as soon as it finishes
 too, with their status).  Running the same command on the same DIR again skips finished cases,
 so an interrupted study (Ctrl-C, a killed job) loses nothing that had finished.  Failed cases
 are not solved again unless --retry-failed is given (their old records then move to
-DIR/cases/retried/).  DIR keeps the
-solve settings of its first run (settings.json); resuming with other --intervals, --max-iter,
---degree or robot options is refused.
+DIR/cases/retried/).  DIR keeps the solve settings of its first run (settings.json); resuming
+with other --intervals, --max-iter, --degree or robot options is refused.
 
 Outputs in DIR:
   summary.csv        one row per case: status, CoT, stiffness per joint, K_zz, iterations, time
@@ -61,7 +60,13 @@ from biped_opt.commands._options import (
     model_options_from_args,
     robot_options,
 )
-from biped_opt.study.grid import ACTUATIONS, GAITS, build_grid, default_grid
+from biped_opt.model.actuators import require_motor_inertia
+from biped_opt.result_io import check_output_folder
+from biped_opt.study.case_files import failed_cases, finished_cases
+from biped_opt.study.grid import ACTUATIONS, GAITS, Case, build_grid, default_grid
+from biped_opt.study.runner import run_study
+from biped_opt.study.settings import StudySettings, load_study_robot
+from biped_opt.vocabulary import Actuation
 
 NAME = "study"
 HELP = "run the paper's study (resumable): summary.csv, study.json, figures/, REPORT.md"
@@ -126,7 +131,7 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _cases(args: argparse.Namespace, robot: str):
+def _cases(args: argparse.Namespace, robot: str) -> list[Case]:
     if args.speeds is None:
         return default_grid(
             robot=robot,
@@ -151,16 +156,8 @@ def _speed(x) -> str:
     return "null" if x is None else f"{x:.3f} m/s"
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run or resume the study, then print the report path and the headline numbers."""
-    from biped_opt.result_io import check_output_folder
-    from biped_opt.study.runner import StudySettings, run_study
-    from biped_opt.study.sweep import failed_cases, finished_cases
-
-    check_output_folder(args.out, "study folder")
-    ro = robot_options(args)
-    cases = _cases(args, ro["robot"])
-    settings = StudySettings(
+def _settings(args: argparse.Namespace, ro: dict) -> StudySettings:
+    return StudySettings(
         robot=ro["robot"],
         feet=tuple(args.foot or ()),
         pairs=tuple(args.pair or ()),
@@ -176,10 +173,15 @@ def run(args: argparse.Namespace) -> int:
         refine=not args.no_refine,
         **model_options_from_args(args),
     )
-    if any(c.actuation == "soft" for c in cases):
-        from biped_opt.model.actuators import require_motor_inertia
-        from biped_opt.study.runner import load_study_robot
 
+
+def run(args: argparse.Namespace) -> int:
+    """Run or resume the study, then print the report path and the headline numbers."""
+    check_output_folder(args.out, "study folder")
+    ro = robot_options(args)
+    cases = _cases(args, ro["robot"])
+    settings = _settings(args, ro)
+    if any(c.actuation is Actuation.SOFT for c in cases):
         require_motor_inertia(load_study_robot(settings.robot, settings))
     done = len(finished_cases(args.out, cases))
     failed = failed_cases(args.out, cases) if args.retry_failed else []
@@ -209,6 +211,13 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
+    _print_numbers(study)
+    print(f"report: {Path(args.out) / study['report']}")
+    return 0
+
+
+def _print_numbers(study: dict) -> None:
+    """The headline numbers of ``study.json`` beside the paper's."""
     saving = study["max_walk_saving"]
     print(f"converged {study['converged']} of {study['cases']} cases")
     print(f"v_wr rigid: {_speed(study['v_wr_rigid'])}   (paper 0.44 m/s)")
@@ -236,5 +245,3 @@ def run(args: argparse.Namespace) -> int:
         f"{len(study['relaxation_violations'])}"
     )
     print(f"wall time {study['wall_time_s']:.1f} s")
-    print(f"report: {Path(args.out) / study['report']}")
-    return 0

@@ -1,12 +1,12 @@
 """Analysis of a study table, as in section 3.2 of the paper.
 
-Only rows whose status is converged (:data:`~biped_opt.study.table.CONVERGED_STATUSES`) and
+Only rows whose status is converged (:func:`~biped_opt.vocabulary.is_converged`) and
 whose CoT is finite count.  Curves are piecewise linear in the speed between their samples.
 
 - :func:`best_cot`: best CoT over the clearances f_h at each speed, per (gait, actuation)
   (Fig. 6 of the paper).
-- :func:`transition_speed`: the speed from which one curve stays below another (linear
-  interpolation of the crossing of their difference); used for
+- :func:`~biped_opt.study.crossing.transition_speed`: the speed from which one curve stays
+  below another (linear interpolation of the crossing of their difference); used for
 - :func:`walk_to_run_speed` (v_wr, rigid and soft) and :func:`rigid_to_soft_speed` (v_RS, the
   first speed at which soft becomes cheaper; the last crossing as a second rule).
 - :func:`walk_saving`, :func:`max_walk_saving`: saving of soft over rigid walking,
@@ -34,15 +34,15 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from biped_opt.errors import ProblemDefinitionError
-from biped_opt.study.table import Table, is_converged
+from biped_opt.study.crossing import first_crossing_speed, transition_speed
+from biped_opt.study.table import Table
+from biped_opt.vocabulary import Actuation, Gait, is_converged
 
 TableLike = Table | str | os.PathLike | Iterable[Mapping[str, Any]]
 
@@ -138,98 +138,6 @@ def best_over_gaits(table: TableLike, actuation: str, robot: str | None = None) 
     return _best_by_speed((r for r in rows if r["actuation"] == actuation), f"{actuation} best")
 
 
-def _clean_curve(speeds: Sequence[float], values: Sequence[float], name: str):
-    s = np.asarray(speeds, dtype=float).ravel()
-    y = np.asarray(values, dtype=float).ravel()
-    if s.shape != y.shape:
-        raise ProblemDefinitionError(
-            f"curve {name}: {s.size} speeds but {y.size} values; give one value per speed"
-        )
-    keep = np.isfinite(s) & np.isfinite(y)
-    s, y = s[keep], y[keep]
-    order = np.argsort(s, kind="stable")
-    s, y = s[order], y[order]
-    if s.size > 1 and np.any(np.diff(s) == 0.0):
-        raise ProblemDefinitionError(
-            f"curve {name} has repeated speeds {sorted(set(s[:-1][np.diff(s) == 0.0]))}; "
-            "give one value per speed"
-        )
-    return s, y
-
-
-def _difference_on_common_range(speeds_a, values_a, speeds_b, values_b):
-    """(v, d): the union of both curves' sample speeds on their common range and b(v) - a(v)
-    there (piecewise linear curves); None when the ranges overlap in at most one point."""
-    sa, ya = _clean_curve(speeds_a, values_a, "a")
-    sb, yb = _clean_curve(speeds_b, values_b, "b")
-    if sa.size == 0 or sb.size == 0:
-        return None
-    lo, hi = max(sa[0], sb[0]), min(sa[-1], sb[-1])
-    if not lo < hi:
-        return None
-    v = np.union1d(sa, sb)
-    v = np.union1d(v[(v >= lo) & (v <= hi)], [lo, hi])
-    return v, np.interp(v, sb, yb) - np.interp(v, sa, ya)
-
-
-def transition_speed(
-    speeds_a: Sequence[float],
-    values_a: Sequence[float],
-    speeds_b: Sequence[float],
-    values_b: Sequence[float],
-) -> float | None:
-    """The speed from which curve b stays below curve a [m/s], or None.
-
-    Both curves are piecewise linear through their (finite) samples.  On the common speed range
-    [v_lo, v_hi] (the overlap of both curves' ranges) the difference d(v) = b(v) - a(v) is
-    evaluated at the union of both curves' sample speeds; it is linear in between.  The result
-    is the lowest speed v* in [v_lo, v_hi] with d(v) < 0 for every v in (v*, v_hi]: with i the
-    last sample where d >= 0, v* = v_i + d_i / (d_i - d_{i+1}) (v_{i+1} - v_i), the zero of the
-    linear interpolation (v* = v_i when d_i = 0, a crossing exactly at a sample speed).  For a
-    single crossing this is where b drops below a; with several, the last drop.
-
-    Returns None (no crossing within the common range) when the ranges do not overlap in more
-    than one point, when b is below a throughout, or when b is not below a at v_hi.
-    """
-    diff = _difference_on_common_range(speeds_a, values_a, speeds_b, values_b)
-    if diff is None:
-        return None
-    v, d = diff
-    not_below = np.flatnonzero(d >= 0.0)
-    if not_below.size == 0:
-        return None
-    i = int(not_below[-1])
-    if i == v.size - 1:
-        return None
-    return float(v[i] + d[i] / (d[i] - d[i + 1]) * (v[i + 1] - v[i]))
-
-
-def first_crossing_speed(
-    speeds_a: Sequence[float],
-    values_a: Sequence[float],
-    speeds_b: Sequence[float],
-    values_b: Sequence[float],
-) -> float | None:
-    """The lowest speed at which curve b drops below curve a [m/s], or None.
-
-    Same curves and common range as :func:`transition_speed`; d(v) = b(v) - a(v) piecewise
-    linear.  The result is the zero of the linear interpolation at the first sign change of d
-    from >= 0 to < 0, scanning up in speed.  None when b is below a already at the low end of
-    the common range (no crossing: b is cheaper throughout, or from below the range), when d
-    never becomes negative, or when the ranges do not overlap in more than one point.
-    """
-    diff = _difference_on_common_range(speeds_a, values_a, speeds_b, values_b)
-    if diff is None:
-        return None
-    v, d = diff
-    if d[0] < 0.0:
-        return None
-    for i in range(v.size - 1):
-        if d[i] >= 0.0 > d[i + 1]:
-            return float(v[i] + d[i] / (d[i] - d[i + 1]) * (v[i + 1] - v[i]))
-    return None
-
-
 def walk_to_run_speed(table: TableLike, actuation: str, robot: str | None = None) -> float | None:
     """Walk-to-run transition speed v_wr [m/s] for one actuation (section 3.2.1).
 
@@ -237,8 +145,8 @@ def walk_to_run_speed(table: TableLike, actuation: str, robot: str | None = None
     (:func:`transition_speed` with a = walk, b = run); None without such a crossing.
     """
     curves = best_cot(table, robot)
-    walk = curves.get(("walk", actuation), Curve("walk"))
-    run = curves.get(("run", actuation), Curve("run"))
+    walk = curves.get((Gait.WALK, actuation), Curve("walk"))
+    run = curves.get((Gait.RUN, actuation), Curve("run"))
     return transition_speed(walk.speeds, walk.cot, run.speeds, run.cot)
 
 
@@ -262,8 +170,8 @@ def rigid_to_soft_speed(
     * ``rule="last"``: the lowest speed from which S stays below R up to the top of the common
       range (:func:`transition_speed`); differs from ``"first"`` when the curves cross again.
     """
-    soft = best_over_gaits(table, "soft", robot)
-    rigid = best_over_gaits(table, "rigid", robot)
+    soft = best_over_gaits(table, Actuation.SOFT, robot)
+    rigid = best_over_gaits(table, Actuation.RIGID, robot)
     if rule == "first":
         return first_crossing_speed(rigid.speeds, rigid.cot, soft.speeds, soft.cot)
     if rule == "last":
@@ -274,8 +182,8 @@ def rigid_to_soft_speed(
 def soft_cheaper_at_lowest_speed(table: TableLike, robot: str | None = None) -> bool | None:
     """Whether the best soft CoT is below the best rigid one at the lowest speed both have
     (None without a common speed): then v_RS lies at or below the studied speed range."""
-    soft = best_over_gaits(table, "soft", robot)
-    rigid = best_over_gaits(table, "rigid", robot)
+    soft = best_over_gaits(table, Actuation.SOFT, robot)
+    rigid = best_over_gaits(table, Actuation.RIGID, robot)
     common = sorted(set(soft.speeds) & set(rigid.speeds))
     if not common:
         return None
@@ -290,8 +198,8 @@ def walk_saving(table: TableLike, robot: str | None = None) -> list[tuple[float,
     ``[(speed [m/s], saving [-]), ...]`` by increasing speed.
     """
     curves = best_cot(table, robot)
-    rigid = curves.get(("walk", "rigid"), Curve("rigid walk"))
-    soft = curves.get(("walk", "soft"), Curve("soft walk"))
+    rigid = curves.get((Gait.WALK, Actuation.RIGID), Curve("rigid walk"))
+    soft = curves.get((Gait.WALK, Actuation.SOFT), Curve("soft walk"))
     r = dict(zip(rigid.speeds, rigid.cot, strict=True))
     out = []
     for v, c_soft in zip(soft.speeds, soft.cot, strict=True):
@@ -440,16 +348,16 @@ def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
     rows, changes = repair_relaxation(raw)
     saving, saving_speed = max_walk_saving(rows)
     return {
-        "v_wr_rigid": walk_to_run_speed(rows, "rigid"),
-        "v_wr_soft": walk_to_run_speed(rows, "soft"),
+        "v_wr_rigid": walk_to_run_speed(rows, Actuation.RIGID),
+        "v_wr_soft": walk_to_run_speed(rows, Actuation.SOFT),
         "v_rs": rigid_to_soft_speed(rows, rule="first"),
         "v_rs_last": rigid_to_soft_speed(rows, rule="last"),
         "soft_cheaper_at_lowest_speed": soft_cheaper_at_lowest_speed(rows),
         "max_walk_saving": saving,
         "max_walk_saving_speed": saving_speed,
         "walk_saving": [[v, s] for v, s in walk_saving(rows)],
-        "rigid_run_speeds": converged_speeds(rows, "run", "rigid"),
-        "soft_run_speeds": converged_speeds(rows, "run", "soft"),
+        "rigid_run_speeds": converged_speeds(rows, Gait.RUN, Actuation.RIGID),
+        "soft_run_speeds": converged_speeds(rows, Gait.RUN, Actuation.SOFT),
         "cases": len(rows),
         "converged": sum(1 for r in rows if is_converged(r.get("status"))),
         "relaxation_tolerance": RELAXATION_TOLERANCE,

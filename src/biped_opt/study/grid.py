@@ -14,15 +14,13 @@ import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
 
 from biped_opt.errors import ProblemDefinitionError
+from biped_opt.vocabulary import Actuation, Gait
 
-Gait = Literal["walk", "run"]
-Actuation = Literal["rigid", "soft"]
-
-GAITS: tuple[str, ...] = ("walk", "run")
-ACTUATIONS: tuple[str, ...] = ("rigid", "soft")
+#: The gaits and actuations as their string values, in the order of the study's tables.
+GAITS: tuple[str, ...] = tuple(g.value for g in Gait)
+ACTUATIONS: tuple[str, ...] = tuple(a.value for a in Actuation)
 DEFAULT_ROBOT = "softlegs"
 
 #: Values are quantised to this many decimals, so that ids are exact and stable.
@@ -77,8 +75,9 @@ class Case:
     """One optimal control problem of the study.
 
     Attributes:
-        gait: ``"walk"`` or ``"run"``.
-        actuation: ``"rigid"`` (eq. (1)-(2)) or ``"soft"`` (series-elastic, eq. (3)).
+        gait: :class:`~biped_opt.vocabulary.Gait` (a string value is parsed).
+        actuation: :class:`~biped_opt.vocabulary.Actuation`, rigid (eq. (1)-(2)) or soft
+            (series-elastic, eq. (3)) (a string value is parsed).
         speed: average forward speed v [m/s], > 0; quantised to 1e-6 m/s.
         clearance: minimum swing-foot clearance f_h [m], >= 0; quantised to 1e-6 m.
         robot: robot identifier (built-in name, example-robot-data name or URDF path).
@@ -91,12 +90,8 @@ class Case:
     robot: str = field(default=DEFAULT_ROBOT)
 
     def __post_init__(self) -> None:
-        if self.gait not in GAITS:
-            raise ProblemDefinitionError(f"unknown gait {self.gait!r}; valid gaits: {GAITS}")
-        if self.actuation not in ACTUATIONS:
-            raise ProblemDefinitionError(
-                f"unknown actuation {self.actuation!r}; valid actuations: {ACTUATIONS}"
-            )
+        object.__setattr__(self, "gait", Gait.parse(self.gait, "gait"))
+        object.__setattr__(self, "actuation", Actuation.parse(self.actuation, "actuation"))
         speed = _quantise(self.speed, "speed [m/s]")
         clearance = _quantise(self.clearance, "clearance [m]")
         if speed <= 0.0:
@@ -139,8 +134,8 @@ class Case:
     def to_dict(self) -> dict[str, object]:
         """The fields as a JSON-able mapping (inverse: :meth:`from_dict`)."""
         return {
-            "gait": self.gait,
-            "actuation": self.actuation,
+            "gait": self.gait.value,
+            "actuation": self.actuation.value,
             "speed": self.speed,
             "clearance": self.clearance,
             "robot": self.robot,
@@ -187,8 +182,8 @@ def build_grid(
     """All cases of gaits x actuations x speeds x clearances, in :meth:`Case.sort_key` order.
 
     Args:
-        gaits: subset of ``("walk", "run")``.
-        actuations: subset of ``("rigid", "soft")``.
+        gaits: subset of the :class:`~biped_opt.vocabulary.Gait` values.
+        actuations: subset of the :class:`~biped_opt.vocabulary.Actuation` values.
         speeds: forward speeds [m/s], one list for every gait or a mapping gait -> list.
         clearances: swing-foot clearances f_h [m].
         robot: robot identifier stored in each case.
@@ -250,7 +245,7 @@ def default_grid(
         walk = tuple(speed_range(*PAPER_WALK_SPEEDS))
         run = tuple(speed_range(*PAPER_RUN_SPEEDS))
         grid_clearances = PAPER_CLEARANCES
-    per_gait: dict[str, list[float]] = {"walk": list(walk), "run": list(run)}
+    per_gait: dict[str, list[float]] = {Gait.WALK: list(walk), Gait.RUN: list(run)}
     if speeds is not None:
         wanted = {round(float(s), _DECIMALS) for s in speeds}
         per_gait = {g: [s for s in v if round(s, _DECIMALS) in wanted] for g, v in per_gait.items()}

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -31,10 +30,24 @@ from pathlib import Path
 from typing import Any
 
 from biped_opt.errors import ResultFileError
+from biped_opt.study.files import atomic_write_bytes, fsync_dir, read_record
 from biped_opt.study.grid import ACTUATIONS, GAITS, Case
+from biped_opt.vocabulary import Status, is_converged
 
-#: Solver statuses that count as a solution.
-CONVERGED_STATUSES: frozenset[str] = frozenset({"optimal", "acceptable"})
+__all__ = [
+    "CONVERGED_STATUSES",
+    "LEADING_COLUMNS",
+    "TRAILING_COLUMNS",
+    "Table",
+    "atomic_write_bytes",
+    "fsync_dir",
+    "is_converged",
+    "read_record",
+    "row_from_record",
+]
+
+#: Solver statuses that count as a solution (those of :func:`biped_opt.vocabulary.is_converged`).
+CONVERGED_STATUSES: frozenset[str] = frozenset(s.value for s in Status if s.converged)
 
 LEADING_COLUMNS: tuple[str, ...] = (
     "case_id",
@@ -68,11 +81,6 @@ _FLOAT_COLUMNS = {
 }
 _INT_COLUMNS = {"iterations"}
 _BOOL_COLUMNS = {"cold_retry"}
-
-
-def is_converged(status: object) -> bool:
-    """Whether a status string is in :data:`CONVERGED_STATUSES`."""
-    return isinstance(status, str) and status in CONVERGED_STATUSES
 
 
 def _float_or_none(x: Any) -> float | None:
@@ -247,7 +255,7 @@ class Table:
         return cls.from_records(records)
 
     def converged(self) -> Table:
-        """The rows whose status is in :data:`CONVERGED_STATUSES`."""
+        """The rows whose status is converged (:func:`~biped_opt.vocabulary.is_converged`)."""
         return Table([r for r in self.rows if is_converged(r["status"])], list(self.columns))
 
     def select(self, **equal: Any) -> Table:
@@ -298,56 +306,3 @@ class Table:
         if missing:
             raise ResultFileError(f"results table {path} lacks the columns {missing}")
         return cls(rows, header)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically: temp file in the same folder, fsync, os.replace."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}-{os.urandom(4).hex()}"
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    fsync_dir(path.parent)
-
-
-def fsync_dir(folder: Path) -> None:
-    """Flush a directory entry to disk (no-op where directories cannot be opened)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def read_record(path: str | os.PathLike) -> dict[str, Any]:
-    """Read one case record.
-
-    Raises:
-        ResultFileError: missing file or invalid JSON / not an object.
-    """
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ResultFileError(
-            f"case record {path} does not exist; run the sweep to produce it"
-        ) from None
-    except (OSError, ValueError) as exc:
-        raise ResultFileError(
-            f"case record {path} is not valid JSON ({exc}); delete it to solve the case again"
-        ) from None
-    if not isinstance(data, dict):
-        raise ResultFileError(f"case record {path} is not a JSON object; delete it to re-solve")
-    return data

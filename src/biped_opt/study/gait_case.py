@@ -1,0 +1,184 @@
+"""One case of a gait study: :func:`solve_case` solves it with the gait solver.
+
+:class:`CaseSolver` is the ``solve_case(case, warm_start) -> CaseResult`` of
+:func:`biped_opt.study.sweep.run_sweep` for gaits: it loads the robot named by ``case.robot``
+once per process, solves the gait of the case (walking or running, rigid or series-elastic, at
+the case's speed [m/s] and clearance f_h [m]; eq. (7) cost, eq. (14) stride law), verifies it by
+numeric re-simulation and returns the record of the case and the :class:`GaitResult` as payload.
+
+Payloads are stored by :data:`GAIT_PAYLOAD`: the full result folder (``result.json`` +
+``result.npz``) goes to ``out_dir/results/<case id>/`` and the payload file the sweep engine
+asks for (``out_dir/cases/<case id>.payload.json``) is a small pointer to that folder.  Figures
+read the trajectories from those folders.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from biped_opt.errors import ResultFileError
+from biped_opt.gaits.refine import solve_resolved
+from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
+from biped_opt.gaits.verify import CONSISTENT_DRIFT
+from biped_opt.results import GaitResult
+from biped_opt.study.chain import CaseResult
+from biped_opt.study.grid import Case
+from biped_opt.study.payloads import PayloadIO
+from biped_opt.study.settings import StudySettings, load_study_robot
+
+__all__ = [
+    "DRIFT_LIMIT",
+    "GAIT_PAYLOAD",
+    "RESULTS_DIR",
+    "CaseSolver",
+    "case_record",
+    "load_case_result",
+    "result_dir",
+    "solve_case",
+]
+
+RESULTS_DIR = "results"
+
+#: A converged case whose local re-simulation drift exceeds this is not dynamically consistent.
+DRIFT_LIMIT = CONSISTENT_DRIFT
+
+_RECORD_KEYS = (
+    "status",
+    "ipopt_status",
+    "cot",
+    "mechanical_cot",
+    "stiffness",
+    "iterations",
+    "solve_time_s",
+    "switch_time",
+    "max_constraint_violation",
+    "worst_constraint",
+    "step_length",
+    "half_period",
+    "build_time_s",
+    "warm_started",
+)
+_VERIFY_KEYS = (
+    "resim_drift_local",
+    "fine_defect_max",
+    "resim_drift_halfcycle",
+    "resim_halfcycle_completed",
+    "loop_gap",
+    "loops_closed",
+)
+
+
+def case_record(meta: Mapping[str, Any]) -> dict[str, Any]:
+    """The case record of a solved gait from its :class:`GaitResult`'s ``meta``.
+
+    ``status``, ``cot`` [-], ``stiffness`` [N m/rad] per joint (None when rigid), ``kzz`` =
+    ``{mean, min, max}`` of the stance leg's K_zz [N/m] (eq. (15); None when rigid),
+    ``iterations``, ``solve_time_s`` [s] (IPOPT), ``switch_time`` t_s [s],
+    ``max_constraint_violation`` and, from the verification (None when it did not run),
+    ``resim_drift_local`` [mixed state units] and ``fine_defect_max``; for a refined solve
+    (:func:`~biped_opt.gaits.refine.solve_resolved`) ``resolved``, the final ``mesh``
+    (intervals, degree) and ``refinement_rounds``.
+    """
+    record = {k: meta.get(k) for k in _RECORD_KEYS}
+    kzz = meta.get("kzz")
+    record["kzz"] = (
+        {s: kzz.get(s) for s in ("mean", "min", "max")} if isinstance(kzz, Mapping) else None
+    )
+    verification = meta.get("verification")
+    for key in _VERIFY_KEYS:
+        record[key] = verification.get(key) if isinstance(verification, Mapping) else None
+    if isinstance(meta.get("homotopy"), Mapping):
+        record["homotopy"] = dict(meta["homotopy"])
+    record["solver_wall_time_s"] = meta.get("wall_time_s")
+    rounds = meta.get("mesh_refinement")
+    if isinstance(rounds, list) and rounds:
+        record["resolved"] = meta.get("resolved")
+        record["mesh"] = {"intervals": rounds[-1]["intervals"], "degree": rounds[-1]["degree"]}
+        record["refinement_rounds"] = len(rounds) - 1
+    return record
+
+
+def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = None) -> CaseResult:
+    """Solve one case of the study with :func:`biped_opt.gaits.solve.solve_gait`.
+
+    Args:
+        case: the case (gait, actuation, speed [m/s], clearance f_h [m], robot).
+        warm_start: the predecessor's :class:`~biped_opt.results.GaitResult` (or None: the
+            default initial guess; soft gaits are then seeded by the rigid gait).
+        settings: solve settings (default :class:`StudySettings`).
+
+    Returns:
+        ``CaseResult(record, payload)``: the record of :func:`case_record` and the GaitResult
+        (with ``meta["case_id"]``), also when IPOPT did not converge (then ``status`` says so).
+    """
+    settings = settings or StudySettings()
+    robot = load_study_robot(case.robot, settings)
+    options = settings.gait_options()
+    solver = replace(DEFAULT_SOLVER, max_iter=int(settings.max_iter))
+    seed = warm_start if isinstance(warm_start, GaitResult) else None
+    request = GaitRequest(case.gait, case.actuation, case.speed, case.clearance)
+    if settings.refine and settings.verify:  # refinement judges the verified drift
+        result = solve_resolved(robot, request, options, solver, warm_start=seed)
+    else:
+        result = solve_gait(
+            robot, request, options, solver, warm_start=seed, verify=settings.verify
+        )
+    result.meta["case_id"] = case.id
+    result.meta["study_settings"] = settings.to_dict()
+    return CaseResult(record=case_record(result.meta), payload=result)
+
+
+@dataclass(frozen=True)
+class CaseSolver:
+    """Picklable ``solve_case(case, warm_start) -> CaseResult`` bound to study settings."""
+
+    settings: StudySettings = field(default_factory=StudySettings)
+
+    def __call__(self, case: Case, warm_start: Any) -> CaseResult:
+        return solve_case(case, warm_start, self.settings)
+
+
+# ----------------------------------------------------------------------------------------------
+# Payloads: a result folder per case
+
+
+def _results_root(payload_file: Path) -> Path:
+    # Payload files live in out_dir/cases/ (biped_opt.study.sweep.payload_path).
+    return Path(payload_file).resolve().parent.parent / RESULTS_DIR
+
+
+def _save_gait_payload(payload: Any, path: Path) -> None:
+    case_id = payload.meta.get("case_id")
+    if not isinstance(case_id, str) or not case_id:
+        raise ResultFileError(
+            "the GaitResult has no meta['case_id']; it was not made by solve_case"
+        )
+    folder = _results_root(path) / case_id
+    payload.save(folder)
+    pointer = {"result_dir": f"{RESULTS_DIR}/{case_id}", "status": payload.status}
+    Path(path).write_text(json.dumps(pointer) + "\n", encoding="utf-8")
+
+
+def _load_gait_payload(path: Path) -> GaitResult:
+    pointer = json.loads(Path(path).read_text(encoding="utf-8"))
+    return GaitResult.load(Path(path).resolve().parent.parent / pointer["result_dir"])
+
+
+#: Payload storage of gait studies: result folder ``out_dir/results/<case id>/`` + pointer file.
+GAIT_PAYLOAD = PayloadIO(_save_gait_payload, _load_gait_payload, ".json")
+
+
+def result_dir(out_dir: str | os.PathLike, case: Case | str) -> Path:
+    """``out_dir/results/<case id>/``: the saved :class:`GaitResult` of a case."""
+    case_id = case if isinstance(case, str) else case.id
+    return Path(out_dir) / RESULTS_DIR / case_id
+
+
+def load_case_result(out_dir: str | os.PathLike, case: Case | str) -> GaitResult:
+    """The saved :class:`~biped_opt.results.GaitResult` of a case (ResultFileError if none)."""
+    return GaitResult.load(result_dir(out_dir, case))
