@@ -9,6 +9,7 @@ re-simulation check.  One test solves a small study of the point-foot robot for 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -425,6 +426,28 @@ def test_real_study_keeps_the_best_verified_start(real_study):
     report = (out / "REPORT.md").read_text()
     assert "## Multi-start and the relaxation check" in report
     assert f"({ms['starts_solved']} starts over 3 cases)." in report
+
+
+def test_real_study_json_holds_no_absolute_path(real_study):
+    out, _, _, study = real_study
+
+    def strings(value):
+        if isinstance(value, str):
+            yield value
+        elif isinstance(value, dict):
+            for k, v in value.items():
+                yield k
+                yield from strings(v)
+        elif isinstance(value, list):
+            for v in value:
+                yield from strings(v)
+
+    written = json.loads((out / "study.json").read_text())
+    absolute = [t for t in strings(written) if os.path.isabs(t) or str(out) in t]
+    assert not absolute
+    assert study["settings"]["robot"] == os.path.relpath(POINTFOOT, out.resolve())
+    assert study["grid"]["robot"] == study["settings"]["robot"]
+    assert (out / study["settings"]["robot"]).resolve() == POINTFOOT.resolve()
 
 
 def test_real_study_resumes_without_solving_again(real_study):
