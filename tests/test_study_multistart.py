@@ -9,13 +9,14 @@ re-simulation check.  One test solves a small study of the point-foot robot for 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 
 from biped_opt.errors import ProblemDefinitionError
-from biped_opt.study import Case, StudySettings, Table, build_grid, run_study, run_sweep
+from biped_opt.study import Case, StudySettings, Table, build_grid, run_study
 from biped_opt.study.analysis import relaxation_violations, repair_relaxation, summarize
 from biped_opt.study.multistart import (
     MAX_INTERRUPTIONS,
@@ -24,7 +25,7 @@ from biped_opt.study.multistart import (
     multistart_summary,
     run_multistart,
 )
-from biped_opt.study.sweep import CaseResult, PayloadIO, case_path
+from biped_opt.study.sweep import CaseResult, PayloadIO, case_path, run_sweep
 
 FACTOR = {"A": 1.0, "B": 0.8, "C": 0.5}
 DRIFT = {"A": 1e-4, "B": 1e-4, "C": 0.5}  # C: not dynamically consistent
@@ -359,7 +360,7 @@ POINTFOOT = Path(__file__).parent / "data" / "pointfoot_biped.urdf"
 
 
 def test_cli_passes_multistart_and_rounds(monkeypatch, tmp_path, capsys):
-    import biped_opt.study.runner as runner
+    import biped_opt.commands.study as command
     from biped_opt.cli import main
 
     seen = {}
@@ -368,7 +369,7 @@ def test_cli_passes_multistart_and_rounds(monkeypatch, tmp_path, capsys):
         seen.update(kwargs, cases=list(cases))
         raise KeyboardInterrupt  # stop before anything is solved
 
-    monkeypatch.setattr(runner, "run_study", fake_run_study)
+    monkeypatch.setattr(command, "run_study", fake_run_study)
     args = ["study", "--out", str(tmp_path), "--quick", "--no-progress", "--multistart"]
     assert main([*args, "--rounds", "3"]) == 130
     assert seen["multistart"] is True and seen["rounds"] == 3 and len(seen["cases"]) == 12
@@ -425,6 +426,28 @@ def test_real_study_keeps_the_best_verified_start(real_study):
     report = (out / "REPORT.md").read_text()
     assert "## Multi-start and the relaxation check" in report
     assert f"({ms['starts_solved']} starts over 3 cases)." in report
+
+
+def test_real_study_json_holds_no_absolute_path(real_study):
+    out, _, _, study = real_study
+
+    def strings(value):
+        if isinstance(value, str):
+            yield value
+        elif isinstance(value, dict):
+            for k, v in value.items():
+                yield k
+                yield from strings(v)
+        elif isinstance(value, list):
+            for v in value:
+                yield from strings(v)
+
+    written = json.loads((out / "study.json").read_text())
+    absolute = [t for t in strings(written) if os.path.isabs(t) or str(out) in t]
+    assert not absolute
+    assert study["settings"]["robot"] == os.path.relpath(POINTFOOT, out.resolve())
+    assert study["grid"]["robot"] == study["settings"]["robot"]
+    assert (out / study["settings"]["robot"]).resolve() == POINTFOOT.resolve()
 
 
 def test_real_study_resumes_without_solving_again(real_study):
