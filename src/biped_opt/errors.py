@@ -40,6 +40,11 @@ class UnknownNameError(RobotDescriptionError):
         self.available = sorted(available)
         super().__init__(f"unknown {kind} {name!r}; available {kind}s: {_listing(self.available)}")
 
+    def in_context(self, context: str) -> UnknownNameError:
+        """This error with ``context`` (where the name was read) put before its message."""
+        self.args = (f"{context}: {self.args[0]}",)
+        return self
+
 
 class InvalidNumberError(RobotDescriptionError):
     """A number of a robot description is not a finite decimal number."""

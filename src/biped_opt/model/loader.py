@@ -10,7 +10,6 @@ configuration.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,16 +20,24 @@ from biped_opt.errors import RobotDescriptionError, UnknownNameError
 from biped_opt.model import urdf_extensions as ux
 from biped_opt.model import validation
 from biped_opt.model.actuators import ActuatorOverrides, JointValues, resolve_actuators
-from biped_opt.model.planar import frame_planar_jacobian, frame_planar_pose
+from biped_opt.model.feet import find_feet
+from biped_opt.model.planar import BASE_JOINTS
+from biped_opt.model.reference import reference_vector, solve_reference
 from biped_opt.model.resources import example_robot_data_dir, resolve_robot
-from biped_opt.model.robot import Foot, FootSpec, LoopClosure, Robot
-from biped_opt.model.symmetry import build_symmetry, split_side
+from biped_opt.model.robot import FootSpec, LoopClosure, Robot
+from biped_opt.model.sagittal import (
+    PARALLEL_TOL,
+    Y_AXIS,
+    JointAxes,
+    check_planar_model,
+    plane_rotation,
+    require_in_plane,
+    sagittal_locked_joints,
+    world_axes,
+)
+from biped_opt.model.symmetry import Symmetry, build_symmetry
 
-BASE_JOINTS = ux.BASE_JOINTS
-_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
-_PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
-_Y = np.array([0.0, 1.0, 0.0])
-_PARALLEL_TOL = 1e-6
+__all__ = ["BASE_JOINTS", "load_robot"]
 
 
 def load_robot(
@@ -73,117 +80,52 @@ def load_robot(
     ux.strip_floating_root(desc)
     ux.replace_continuous(desc)
 
-    # -- plane of motion, from the fixed-base tree at the reference posture
+    # plane of motion, from the fixed-base tree at the reference posture
     probe = _build(ux.tree_xml(desc), path)
-    q_probe = _reference_vector(probe, desc.reference)
-    axes = _world_axes(probe, q_probe)
-    rotation, out_of_plane = _plane(probe, axes)
-    if out_of_plane and not reduce:
-        name, axis, jtype = out_of_plane[0]
-        raise RobotDescriptionError(
-            f"{path}: {jtype} joint {name!r} has world axis {np.round(axis, 4).tolist()} at the "
-            "reference configuration, which does not keep the robot in the sagittal plane x–z "
-            "(valid: revolute axes parallel to y, prismatic axes perpendicular to y; "
-            f"{len(out_of_plane)} joint(s) violate this: {[o[0] for o in out_of_plane][:10]}); "
-            "for a 3D robot load it with sagittal_reduction=True to lock these joints"
-        )
+    rotation, out_of_plane = plane_rotation(
+        world_axes(probe, reference_vector(probe, desc.reference))
+    )
+    if not reduce:
+        require_in_plane(path, out_of_plane)
 
-    # -- full model with the planar base
+    # full model with the planar base, reduced to the sagittal plane for a 3D robot
     xml_base = ux.with_planar_base(desc, rotation)
     full = _build(xml_base, path)
-    q_full = _reference_vector(full, desc.reference)
-    locked: list[str] = []
+    q_full = reference_vector(full, desc.reference)
     reduce = reduce and bool(out_of_plane)
-    if reduce:
-        # a 3D robot: lock the joints leaving the plane, and the passive joints that are not in
-        # a kinematic loop (fingers, mimic joints: they would be unactuated free DoFs)
-        full_axes = _world_axes(full, q_full)
-        in_loops = _loop_joints(full, desc.constraints)
-        actuated_names = (
-            {a.joint for a in desc.actuators}
-            if desc.actuators
-            else {
-                full.names[j]
-                for j in range(1, full.njoints)
-                if full.effortLimit[full.joints[j].idx_v : full.joints[j].idx_v + 1].sum() > 0
-            }
-        )
-        for jid in range(1, full.njoints):
-            name = full.names[jid]
-            if name in BASE_JOINTS:
-                continue
-            kind_j, axis = full_axes[name]
-            passive_free = name not in actuated_names and name not in in_loops
-            if not _in_plane(kind_j, axis) or passive_free:
-                locked.append(name)
-        lock_ids = [full.getJointId(n) for n in locked]
-        model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full
-    else:
-        lock_ids = []
-        model = full
+    locked = sagittal_locked_joints(full, q_full, desc) if reduce else []
+    lock_ids = [full.getJointId(n) for n in locked]
+    model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full
     model.name = desc.name
-
     _set_limits(model, desc.continuous_joints)
-    joint_names = [model.names[j] for j in range(1, model.njoints)]
-    for j in range(1, model.njoints):
-        if model.joints[j].nq != 1 or model.joints[j].nv != 1:
-            raise RobotDescriptionError(
-                f"{path}: joint {model.names[j]!r} ({model.joints[j].shortname()}) has "
-                f"{model.joints[j].nq} coordinates; a planar model needs 1-DoF joints only"
-            )
-    if reduce and len(joint_names) == len(BASE_JOINTS):
-        raise RobotDescriptionError(
-            f"{path}: no joint moves in the sagittal plane x–z (all {len(locked)} were locked)"
-        )
-    final_axes = _world_axes(model, pin.neutral(model))
-    bad = [(n, a, k) for n, (k, a) in final_axes.items() if not _in_plane(k, a)]
-    if bad:  # cannot happen after the checks above, kept as a guard against new joint kinds
-        raise RobotDescriptionError(f"{path}: joints {[b[0] for b in bad]} leave the x–z plane")
+    final_axes = check_planar_model(model, path, reduce, locked)
+    loops = _add_loops(model, desc.constraints, path)
 
-    # -- loop closures
-    frame_names = {f.name for f in model.frames}
-    loops = []
-    for c in desc.constraints:
-        loops.append(_add_loop_frames(model, c, frame_names, path))
-        frame_names.update((loops[-1].frame_a, loops[-1].frame_b))
-
-    # -- actuators
     overrides = ActuatorOverrides(torque_limit, motor_inertia, motor_damping)
     actuated, actuators = resolve_actuators(model, desc, locked, overrides, srdf, path)
-    actuated_v = np.array([model.joints[model.getJointId(j)].idx_v for j in actuated], dtype=int)
-    passive = tuple(n for n in joint_names if n not in BASE_JOINTS and n not in set(actuated))
-
-    # -- feet and symmetry
-    robot_feet = _feet(model, feet, path)
-    types = {model.names[j]: model.joints[j].shortname() for j in range(1, model.njoints)}
-    symmetry = build_symmetry(
-        joint_names=joint_names,
-        base_joints=BASE_JOINTS,
-        actuated=actuated,
-        joint_types=types,
-        world_axes={n: a for n, (_, a) in final_axes.items()},
-        pairs=None if joint_pairs is None else [tuple(p) for p in joint_pairs],
-    )
-
-    visual_builder = _visual_builder(full, model, xml_base, path, lock_ids, q_full, reduce)
+    joint_names = [model.names[j] for j in range(1, model.njoints)]
     robot = Robot(
         name=desc.name,
         model=model,
         urdf_path=path,
         actuated_joints=tuple(actuated),
         actuators=tuple(actuators),
-        actuated_v_indices=actuated_v,
-        feet=robot_feet,
-        loops=tuple(loops),
-        symmetry=symmetry,
-        passive_joints=passive,
+        actuated_v_indices=np.array(
+            [model.joints[model.getJointId(j)].idx_v for j in actuated], dtype=int
+        ),
+        feet=find_feet(model, feet, path),
+        loops=loops,
+        symmetry=_symmetry(model, actuated, final_axes, joint_pairs),
+        passive_joints=tuple(
+            n for n in joint_names if n not in BASE_JOINTS and n not in set(actuated)
+        ),
         locked_joints=tuple(locked),
         source=kind,
         link_masses=masses,
-        _visual_builder=visual_builder,
+        _visual_builder=_visual_builder(full, model, xml_base, path, lock_ids, q_full, reduce),
     )
     validation.check_robot(robot, mirrored_inertia=mirrored_inertia)
-    robot._q_reference = _solve_reference(robot, desc.reference, path)
+    robot._q_reference = solve_reference(robot, desc.reference, path)
     return robot
 
 
@@ -195,96 +137,6 @@ def _build(xml: str, path: Path) -> pin.Model:
         return pin.buildModelFromXML(xml)
     except (RuntimeError, ValueError) as exc:
         raise RobotDescriptionError(f"{path}: Pinocchio cannot build the model: {exc}") from None
-
-
-def _reference_vector(model: pin.Model, reference: dict[str, float]) -> np.ndarray:
-    q = pin.neutral(model)
-    for name, value in reference.items():
-        if model.existJointName(name):
-            jid = model.getJointId(name)
-            if model.joints[jid].nq == 1:
-                q[model.joints[jid].idx_q] = value
-    return q
-
-
-def _world_axes(model: pin.Model, q: np.ndarray) -> dict[str, tuple[str, np.ndarray]]:
-    """Per 1-DoF joint: ("revolute" | "prismatic" | shortname, unit world axis) at q."""
-    data = model.createData()
-    pin.computeJointJacobians(model, data, q)
-    out = {}
-    for jid in range(1, model.njoints):
-        joint = model.joints[jid]
-        short = joint.shortname()
-        name = model.names[jid]
-        if joint.nv != 1:
-            out[name] = (short, np.zeros(3))
-            continue
-        J = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)[:, joint.idx_v]
-        if short in _REVOLUTE:
-            out[name] = ("revolute", J[3:] / np.linalg.norm(J[3:]))
-        elif short in _PRISMATIC:
-            out[name] = ("prismatic", J[:3] / np.linalg.norm(J[:3]))
-        else:
-            out[name] = (short, np.zeros(3))
-    return out
-
-
-def _in_plane(kind: str, axis: np.ndarray, normal: np.ndarray = _Y) -> bool:
-    if kind == "revolute":
-        return bool(np.linalg.norm(np.cross(axis, normal)) < _PARALLEL_TOL)
-    if kind == "prismatic":
-        return bool(abs(float(np.dot(axis, normal))) < _PARALLEL_TOL)
-    return False
-
-
-def _plane(
-    model: pin.Model, axes: dict[str, tuple[str, np.ndarray]]
-) -> tuple[np.ndarray | None, list[tuple[str, np.ndarray, str]]]:
-    """Rotation that brings the robot's plane normal to y (None if already y), joints off-plane.
-
-    If some revolute axis is parallel to y, the normal is y; otherwise, if every revolute axis
-    is parallel to one direction n, the robot is planar about n and is rotated so that n -> y.
-    """
-    revolute = [a for k, a in axes.values() if k == "revolute"]
-    normal = _Y
-    if revolute and not any(_in_plane("revolute", a) for a in revolute):
-        normal = revolute[0]
-    off = [(n, a, k) for n, (k, a) in axes.items() if not _in_plane(k, a, normal)]
-    if off or np.linalg.norm(np.cross(normal, _Y)) < _PARALLEL_TOL:
-        if off:
-            off = [(n, a, k) for n, (k, a) in axes.items() if not _in_plane(k, a, _Y)]
-        return None, off
-    return _rotation_to_y(normal), []
-
-
-def _rotation_to_y(n: np.ndarray) -> np.ndarray:
-    """The smallest rotation R with R n = y (Rodrigues)."""
-    n = n / np.linalg.norm(n)
-    v = np.cross(n, _Y)
-    s, c = np.linalg.norm(v), float(np.dot(n, _Y))
-    if s < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, 1.0, 1.0])  # n = -y is fine as it is
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / s
-    angle = math.atan2(s, c)
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
-def _loop_joints(model: pin.Model, constraints: list[ux.ConstraintElement]) -> set[str]:
-    """Names of the joints on the tree path between the two links of each loop closure."""
-    out: set[str] = set()
-    for c in constraints:
-        chains = []
-        for link in (c.parent_link, c.child_link):
-            if not model.existBodyName(link):
-                continue
-            j, chain = model.frames[model.getBodyId(link)].parentJoint, []
-            while j > 0:
-                chain.append(j)
-                j = model.parents[j]
-            chains.append(chain)
-        if len(chains) == 2:
-            out.update(model.names[j] for j in set(chains[0]) ^ set(chains[1]))
-    return out
 
 
 def _set_limits(model: pin.Model, continuous: list[str]) -> None:
@@ -302,9 +154,34 @@ def _set_limits(model: pin.Model, continuous: list[str]) -> None:
     model.velocityLimit, model.effortLimit = vel, eff
 
 
-def _with_context(err: UnknownNameError, context: str) -> UnknownNameError:
-    err.args = (f"{context}: {err.args[0]}",)
-    return err
+def _symmetry(
+    model: pin.Model,
+    actuated: Sequence[str],
+    axes: JointAxes,
+    joint_pairs: Sequence[tuple[str, str]] | None,
+) -> Symmetry:
+    return build_symmetry(
+        joint_names=[model.names[j] for j in range(1, model.njoints)],
+        base_joints=BASE_JOINTS,
+        actuated=actuated,
+        joint_types={model.names[j]: model.joints[j].shortname() for j in range(1, model.njoints)},
+        world_axes={n: a for n, (_, a) in axes.items()},
+        pairs=None if joint_pairs is None else [tuple(p) for p in joint_pairs],
+    )
+
+
+# ----------------------------------------------------------------------------------- loops
+
+
+def _add_loops(
+    model: pin.Model, constraints: list[ux.ConstraintElement], path: Path
+) -> tuple[LoopClosure, ...]:
+    frame_names = {f.name for f in model.frames}
+    loops = []
+    for c in constraints:
+        loops.append(_add_loop_frames(model, c, frame_names, path))
+        frame_names.update((loops[-1].frame_a, loops[-1].frame_b))
+    return tuple(loops)
 
 
 def _add_loop_frames(
@@ -317,8 +194,8 @@ def _add_loop_frames(
     ):
         if not model.existBodyName(link):
             bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-            raise _with_context(
-                UnknownNameError("link", link, bodies), f"{path}: loop closure {c.name!r}"
+            raise UnknownNameError("link", link, bodies).in_context(
+                f"{path}: loop closure {c.name!r}"
             )
         fid = model.getBodyId(link)
         frame = model.frames[fid]
@@ -336,7 +213,7 @@ def _add_loop_frames(
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     axis_world = data.oMf[model.getFrameId(frame_a)].rotation @ c.axis
-    if np.linalg.norm(np.cross(axis_world, _Y)) > 1e-6:
+    if np.linalg.norm(np.cross(axis_world, Y_AXIS)) > PARALLEL_TOL:
         raise RobotDescriptionError(
             f"{path}: loop closure {c.name!r} has axis {np.round(axis_world, 4).tolist()} in the "
             "world; a planar loop needs a hinge axis parallel to y"
@@ -348,137 +225,6 @@ def _add_loop_frames(
         parent_link=c.parent_link,
         child_link=c.child_link,
         axis=c.axis.copy(),
-    )
-
-
-# ----------------------------------------------------------------------------------- feet
-
-_FOOT_SUFFIXES = ("_link", "_frame", "link", "frame")
-
-
-def _foot_role(stem: str) -> str | None:
-    s = stem.lower()
-    for suffix in _FOOT_SUFFIXES:
-        if s.endswith(suffix) and s != suffix:
-            s = s[: -len(suffix)].rstrip("_")
-            break
-    return s if s in ("sole", "heel", "toe") else None
-
-
-def _feet(
-    model: pin.Model, specs: Sequence[FootSpec | tuple[str, str]] | None, path: Path
-) -> tuple[Foot, ...]:
-    frames = [f.name for f in model.frames]
-    if specs is not None:
-        given = [s if isinstance(s, FootSpec) else FootSpec(*s) for s in specs]
-        sides = [s.side for s in given]
-        if sorted(sides) != ["left", "right"]:
-            raise RobotDescriptionError(
-                f"feet must be one 'left' and one 'right' foot, got sides {sides}"
-            )
-        out = []
-        for s in sorted(given, key=lambda f: 0 if f.side == "left" else 1):
-            for role, name in (("frame", s.frame), ("heel", s.heel), ("toe", s.toe)):
-                if name is not None and not model.existFrame(name):
-                    raise _with_context(
-                        UnknownNameError("frame", name, frames), f"{s.side} foot {role}"
-                    )
-            if (s.heel is None) != (s.toe is None):
-                raise RobotDescriptionError(
-                    f"{s.side} foot: give both heel and toe frames (flat foot) or neither "
-                    "(point foot)"
-                )
-            kind = "flat" if s.heel is not None else "point"
-            out.append(Foot(s.side, kind, s.frame, s.heel, s.toe))
-        return tuple(out)
-    found: dict[str, dict[str, list[str]]] = {"left": {}, "right": {}}
-    for name in frames:
-        for side, stem in split_side(name):
-            role = _foot_role(stem)
-            if role is not None:
-                found[side].setdefault(role, []).append(name)
-                break
-    if not found["left"] and not found["right"]:
-        return ()
-    out = []
-    for side in ("left", "right"):
-        roles = found[side]
-        if "sole" not in roles:
-            other = "right" if side == "left" else "left"
-            raise RobotDescriptionError(
-                f"{path}: found foot frames for the {other} side ({found[other]}) but no "
-                f"'{side}_sole' frame; name both feet explicitly (feet=[FootSpec('left', FRAME), "
-                "FootSpec('right', FRAME)] or --foot left=FRAME --foot right=FRAME)"
-            )
-        sole = roles["sole"][0]
-        if "heel" in roles and "toe" in roles:
-            out.append(Foot(side, "flat", sole, roles["heel"][0], roles["toe"][0]))
-        else:
-            out.append(Foot(side, "point", sole))
-    return tuple(out)
-
-
-# ----------------------------------------------------------------------------------- reference
-
-
-def _solve_reference(robot: Robot, reference: dict[str, float], path: Path) -> np.ndarray:
-    """Gauss-Newton on loops + feet on the ground (z = 0, flat soles), base pitch fixed at 0.
-
-    First only the base height and the passive joints move; if that cannot close every residual,
-    every joint but base_x and base_pitch moves (minimum-norm steps from the nominal posture).
-    """
-    model = robot.model
-    data = model.createData()
-    q0 = _reference_vector(model, reference)
-    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-    q0 = np.where(np.isfinite(lo) & (q0 < lo), lo, q0)
-    q0 = np.where(np.isfinite(hi) & (q0 > hi), hi, q0)
-
-    def residual(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rows, jac = [], []
-        for loop in robot.loops:
-            a = frame_planar_pose(model, data, q, loop.frame_a)
-            b = frame_planar_pose(model, data, q, loop.frame_b)
-            rows.append(b[:2] - a[:2])
-            ja = frame_planar_jacobian(model, data, q, loop.frame_a)
-            jb = frame_planar_jacobian(model, data, q, loop.frame_b)
-            jac.append((jb - ja)[:2])
-        for foot in robot.feet:
-            p = frame_planar_pose(model, data, q, foot.frame)
-            J = frame_planar_jacobian(model, data, q, foot.frame)
-            if foot.kind == "flat":
-                rows.append(np.array([p[1], p[2]]))
-                jac.append(J[1:3])
-            else:
-                rows.append(np.array([p[1]]))
-                jac.append(J[1:2])
-        if not rows:
-            return np.zeros(0), np.zeros((0, model.nv))
-        return np.concatenate(rows), np.vstack(jac)
-
-    base_z = robot.joint_v_index("base_z")
-    base_x, base_pitch = robot.joint_v_index("base_x"), robot.joint_v_index("base_pitch")
-    passive = [robot.joint_v_index(j) for j in robot.passive_joints]
-    stages = [
-        [base_z, *passive],
-        [i for i in range(model.nv) if i not in (base_x, base_pitch)],
-    ]
-    best = q0
-    for free in stages:
-        q = q0.copy()
-        for _ in range(100):
-            r, J = residual(q)
-            if r.size == 0 or np.max(np.abs(r)) < 1e-12:
-                return q
-            dq = np.zeros(model.nv)
-            dq[free] = -np.linalg.lstsq(J[:, free], r, rcond=None)[0]
-            q = q + dq
-        best = q
-    r, _ = residual(best)
-    raise RobotDescriptionError(
-        f"{path}: could not find a reference configuration with closed loops and soles flat on "
-        f"the ground (residual {np.max(np.abs(r)):.3g}); check the loop closure origins and "
-        "the <biped_opt:reference> joint positions"
     )
 
 

@@ -12,11 +12,24 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from biped_opt.errors import RobotDescriptionError
+from biped_opt.vocabulary import FootKind
+
 if TYPE_CHECKING:
     from biped_opt.model.robot import Robot
 
+BASE_JOINTS = ("base_x", "base_z", "base_pitch")
+"""Names of the three planar base joints the loader inserts before the URDF root link
+(``q[0:3] = (x [m], z [m], pitch [rad])``)."""
+
 PLANAR_ROWS = (0, 2, 4)
 """Rows (x, z, pitch) of a LOCAL_WORLD_ALIGNED 6-vector."""
+
+CONTACT_ROWS: dict[FootKind, tuple[int, ...]] = {
+    FootKind.FLAT: PLANAR_ROWS,
+    FootKind.POINT: PLANAR_ROWS[:2],
+}
+"""LOCAL_WORLD_ALIGNED rows a foot contact constrains: (x, z, pitch) flat, (x, z) point."""
 
 
 def frame_planar_pose(model: pin.Model, data: pin.Data, q: np.ndarray, frame: str) -> np.ndarray:
@@ -78,8 +91,6 @@ def close_loops(
     closed configuration; raises RobotDescriptionError if the residual does not fall below
     ``tol`` [m] (e.g. a crank beyond the linkage's range).
     """
-    from biped_opt.errors import RobotDescriptionError
-
     q = np.array(q, dtype=float)
     if not robot.loops:
         return q

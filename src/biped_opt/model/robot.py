@@ -10,9 +10,12 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from biped_opt.errors import FootError, UnknownNameError
+from biped_opt.model.planar import BASE_JOINTS
 from biped_opt.model.symmetry import Symmetry
+from biped_opt.vocabulary import FootKind
 
-FootKind = Literal["flat", "point"]
+__all__ = ["ActuatorSpec", "Foot", "FootKind", "FootSpec", "LoopClosure", "Robot"]
 
 
 @dataclass(frozen=True)
@@ -50,8 +53,9 @@ class FootSpec:
 class Foot:
     """A contact foot of the loaded robot.
 
-    name: "left" or "right".  kind: "flat" (wrench (f_x, f_z, m_y) at ``frame``) or "point"
-    (force (f_x, f_z)).  frame: sole reference frame, for a flat foot the middle of the sole on
+    name: "left" or "right".  kind: :class:`~biped_opt.vocabulary.FootKind` ``FLAT`` (wrench
+    (f_x, f_z, m_y) at ``frame``) or ``POINT`` (force (f_x, f_z)); its string value is accepted
+    and converted.  frame: sole reference frame, for a flat foot the middle of the sole on
     the ground plane.  heel/toe: frames of the sole ends (flat feet), None for point feet.
     """
 
@@ -61,10 +65,19 @@ class Foot:
     heel: str | None = None
     toe: str | None = None
 
+    def __post_init__(self) -> None:
+        try:
+            kind = FootKind(self.kind)
+        except ValueError:
+            raise FootError(
+                f"foot {self.name!r} has kind {self.kind!r}; valid: {[k.value for k in FootKind]}"
+            ) from None
+        object.__setattr__(self, "kind", kind)
+
     @property
     def contact_frames(self) -> tuple[str, ...]:
         """The frames that touch the ground: (heel, toe) for a flat foot, (frame,) for a point."""
-        if self.kind == "flat":
+        if self.kind is FootKind.FLAT:
             return (str(self.heel), str(self.toe))
         return (self.frame,)
 
@@ -168,7 +181,7 @@ class Robot:
         while j > 0:
             chain.append(j)
             j = model.parents[j]
-        hips = [j for j in reversed(chain) if model.names[j] not in _BASE]
+        hips = [j for j in reversed(chain) if model.names[j] not in BASE_JOINTS]
         if not hips:
             return 0.0
         d = data.oMf[fid].translation - data.oMi[hips[0]].translation
@@ -176,8 +189,6 @@ class Robot:
 
     def joint_v_index(self, joint: str) -> int:
         """Index in v (and q) of a 1-DoF joint."""
-        from biped_opt.errors import UnknownNameError
-
         if not self.model.existJointName(joint):
             raise UnknownNameError("joint", joint, list(self.model.names)[1:])
         return int(self.model.joints[self.model.getJointId(joint)].idx_v)
@@ -188,12 +199,7 @@ class Robot:
 
     def foot(self, name: str) -> Foot:
         """The foot called ``name`` ("left"/"right")."""
-        from biped_opt.errors import UnknownNameError
-
         for f in self.feet:
             if f.name == name:
                 return f
         raise UnknownNameError("foot", name, [f.name for f in self.feet])
-
-
-_BASE = ("base_x", "base_z", "base_pitch")

@@ -28,12 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from biped_opt.errors import RobotDescriptionError, RobotNotFoundError, UnknownNameError
+from biped_opt.model.planar import BASE_JOINTS
 
 NAMESPACE = "urn:biped_opt:urdf-extensions:1"
 """XML namespace URI of the biped_opt URDF extension elements."""
-
-BASE_JOINTS = ("base_x", "base_z", "base_pitch")
-"""Names of the three planar base joints the loader inserts before the URDF root link."""
 
 _WORLD_LINK = "biped_opt_world"
 _BASE_LINKS = ("biped_opt_base_x", "biped_opt_base_z")
