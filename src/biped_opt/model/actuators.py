@@ -24,16 +24,17 @@ actuation (:func:`zero_inertia_warning` says so) and refused for series-elastic 
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pinocchio as pin
 
-from biped_opt.errors import RobotDescriptionError, RobotNotFoundError, UnknownNameError
+from biped_opt.errors import RobotDescriptionError, UnknownNameError
+from biped_opt.model.planar import BASE_JOINTS
 from biped_opt.model.robot import ActuatorSpec
+from biped_opt.model.rotors import RotorParameters, read_rotor_parameters, transmission_reductions
+from biped_opt.model.urdf_extensions import ActuatorElement, UrdfDescription
 
 __all__ = [
     "COMMON",
@@ -44,6 +45,7 @@ __all__ = [
     "read_rotor_parameters",
     "require_motor_inertia",
     "resolve_actuators",
+    "transmission_reductions",
     "zero_inertia_joints",
     "zero_inertia_warning",
 ]
@@ -99,82 +101,6 @@ class ActuatorOverrides:
         return out
 
 
-@dataclass(frozen=True)
-class RotorParameters:
-    """Rotor data of an SRDF, per joint: rotor inertia I_r [kg m^2] and gear ratio n [-].
-
-    ``reflected`` = I_r n^2 [kg m^2], the motor inertia seen at the joint."""
-
-    path: Path
-    rotor_inertia: dict[str, float] = field(default_factory=dict)
-    gear_ratio: dict[str, float] = field(default_factory=dict)
-
-    def reflected(self, joint: str) -> float:
-        """Reflected rotor inertia I_r n^2 of ``joint`` [kg m^2]."""
-        return self.rotor_inertia[joint] * self.gear_ratio[joint] ** 2
-
-
-def read_rotor_parameters(model: pin.Model, srdf: str | Path) -> RotorParameters:
-    """Rotor inertia and gear ratio of the joints of ``model`` listed in an SRDF's
-    ``<rotor_params>``, read by ``pinocchio.loadRotorParameters`` (on a copy: ``model`` and
-    its armature are not changed).  Joints of the SRDF that ``model`` lacks (locked or absent)
-    are ignored."""
-    path = Path(srdf).expanduser()
-    if not path.is_file():
-        raise RobotNotFoundError(f"SRDF file {str(path)!r} does not exist; give an existing .srdf")
-    try:
-        listed = [
-            str(j.get("name"))
-            for rp in ET.parse(path).getroot().iter("rotor_params")
-            for j in rp.iter("joint")
-        ]
-    except ET.ParseError as exc:
-        raise RobotDescriptionError(f"{path} is not well-formed XML ({exc})") from None
-    if not listed:
-        raise RobotDescriptionError(
-            f'{path} has no <rotor_params> joint; valid: <rotor_params><joint name="JOINT" '
-            'mass="ROTOR_INERTIA" gear_ratio="N"/>...</rotor_params> (the SRDF convention '
-            "read by pinocchio.loadRotorParameters)"
-        )
-    copy = pin.Model(model)
-    try:
-        pin.loadRotorParameters(copy, str(path), False)
-    except (RuntimeError, ValueError) as exc:
-        raise RobotDescriptionError(
-            f"{path}: pinocchio.loadRotorParameters failed ({exc}); every <rotor_params> joint "
-            'needs numeric attributes mass="..." (rotor inertia [kg m^2]) and gear_ratio="..."'
-        ) from None
-    out = RotorParameters(path=path)
-    for name in listed:
-        if not copy.existJointName(name):
-            continue
-        iv = copy.joints[copy.getJointId(name)].idx_v
-        out.rotor_inertia[name] = float(copy.rotorInertia[iv])
-        out.gear_ratio[name] = float(copy.rotorGearRatio[iv])
-    return out
-
-
-def transmission_reductions(root: ET.Element) -> dict[str, float]:
-    """Gear ratio of each joint with a URDF ``<transmission>``: the product of the
-    ``mechanicalReduction`` values under the transmission (its actuator's, or the transmission's
-    own in the old format), for transmissions with one joint."""
-    out: dict[str, float] = {}
-    for tr in root.iter("transmission"):
-        joints = [j.get("name") for j in tr.findall("joint")]
-        values = [e.text for e in tr.iter("mechanicalReduction")]
-        if len(joints) != 1 or not values:
-            continue
-        try:
-            ratio = float(np.prod([float(str(v).strip()) for v in values]))
-        except ValueError:
-            raise RobotDescriptionError(
-                f"<transmission name={tr.get('name')!r}>: mechanicalReduction {values} is not a "
-                "number"
-            ) from None
-        out[str(joints[0])] = ratio
-    return out
-
-
 def _check(joint: str, values: dict[str, float], where: str) -> None:
     bad = {q: v for q, v in values.items() if not math.isfinite(v) or v < 0}
     if bad or values["torque_limit"] <= 0:
@@ -184,7 +110,9 @@ def _check(joint: str, values: dict[str, float], where: str) -> None:
         )
 
 
-def _element_values(element, ratio_tr: float | None) -> dict[str, tuple[float, str]]:
+def _element_values(
+    element: ActuatorElement | None, ratio_tr: float | None
+) -> dict[str, tuple[float, str]]:
     """Values an ``<biped_opt:actuator>`` element gives, with their source labels."""
     out: dict[str, tuple[float, str]] = {}
     if element is None:
@@ -213,7 +141,7 @@ def _element_values(element, ratio_tr: float | None) -> dict[str, tuple[float, s
 
 def resolve_actuators(
     model: pin.Model,
-    desc,
+    desc: UrdfDescription,
     locked: Sequence[str],
     overrides: ActuatorOverrides,
     srdf: str | Path | None,
@@ -224,8 +152,6 @@ def resolve_actuators(
     Actuated joints: those of the ``<biped_opt:actuator>`` elements when the URDF has any
     (locked ones dropped), else every movable joint with a positive ``<limit effort>``.
     """
-    from biped_opt.model.urdf_extensions import BASE_JOINTS
-
     moving = [model.names[j] for j in range(1, model.njoints) if model.names[j] not in BASE_JOINTS]
     effort = {n: float(model.effortLimit[model.joints[model.getJointId(n)].idx_v]) for n in moving}
     elements = {a.joint: a for a in desc.actuators if a.joint not in locked}
@@ -250,22 +176,33 @@ def resolve_actuators(
                 rotors.reflected(joint),
                 f"SRDF {rotors.path.name}: rotor {i_r:.4g} x gear {n:.4g}^2",
             )
-        defaults = {
-            "torque_limit": (effort[joint], "URDF <limit effort>"),
-            "motor_inertia": (0.0, "default (none given)"),
-            "motor_damping": (0.0, "default (none given)"),
-        }
-        values, sources = {}, {}
-        for q in QUANTITIES:
-            forced = overrides.value(q, joint)
-            if forced is not None:
-                value, source = forced, f"option {OPTION_FLAGS[q]}"
-            else:
-                value, source = given.get(q, defaults[q])
-            values[q], sources[q] = float(value), source
-        _check(joint, values, str(path))
-        specs.append(ActuatorSpec(joint, **values, sources=sources))
+        specs.append(_spec(joint, given, effort[joint], overrides, path))
     return actuated, specs
+
+
+def _spec(
+    joint: str,
+    given: dict[str, tuple[float, str]],
+    effort: float,
+    overrides: ActuatorOverrides,
+    path: Path,
+) -> ActuatorSpec:
+    """The spec of one joint: each value from the overrides, else ``given``, else the default."""
+    defaults = {
+        "torque_limit": (effort, "URDF <limit effort>"),
+        "motor_inertia": (0.0, "default (none given)"),
+        "motor_damping": (0.0, "default (none given)"),
+    }
+    values, sources = {}, {}
+    for q in QUANTITIES:
+        forced = overrides.value(q, joint)
+        if forced is not None:
+            value, source = forced, f"option {OPTION_FLAGS[q]}"
+        else:
+            value, source = given.get(q, defaults[q])
+        values[q], sources[q] = float(value), source
+    _check(joint, values, str(path))
+    return ActuatorSpec(joint, **values, sources=sources)
 
 
 def parse_joint_values(option: str, items: Sequence[str] | None) -> JointValues:

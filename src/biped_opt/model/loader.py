@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from biped_opt.errors import RobotDescriptionError, UnknownNameError
 from biped_opt.model import urdf_extensions as ux
-from biped_opt.model import validation
+from biped_opt.model import urdf_rewrite, validation
 from biped_opt.model.actuators import ActuatorOverrides, JointValues, resolve_actuators
 from biped_opt.model.feet import find_feet
 from biped_opt.model.planar import BASE_JOINTS
@@ -77,11 +77,11 @@ def load_robot(
     validation.check_description(desc)
     reduce = (kind == "example-robot-data") if sagittal_reduction is None else sagittal_reduction
     masses = ux.link_masses(desc)
-    ux.strip_floating_root(desc)
-    ux.replace_continuous(desc)
+    urdf_rewrite.strip_floating_root(desc)
+    urdf_rewrite.replace_continuous(desc)
 
     # plane of motion, from the fixed-base tree at the reference posture
-    probe = _build(ux.tree_xml(desc), path)
+    probe = _build(urdf_rewrite.tree_xml(desc), path)
     rotation, out_of_plane = plane_rotation(
         world_axes(probe, reference_vector(probe, desc.reference))
     )
@@ -89,7 +89,7 @@ def load_robot(
         require_in_plane(path, out_of_plane)
 
     # full model with the planar base, reduced to the sagittal plane for a 3D robot
-    xml_base = ux.with_planar_base(desc, rotation)
+    xml_base = urdf_rewrite.with_planar_base(desc, rotation)
     full = _build(xml_base, path)
     q_full = reference_vector(full, desc.reference)
     reduce = reduce and bool(out_of_plane)
@@ -199,7 +199,7 @@ def _add_loop_frames(
             )
         fid = model.getBodyId(link)
         frame = model.frames[fid]
-        local = pin.SE3(ux.rotation_rpy(rpy), np.asarray(xyz, dtype=float))
+        local = pin.SE3(urdf_rewrite.rotation_rpy(rpy), np.asarray(xyz, dtype=float))
         placements.append((fid, frame.parentJoint, frame.placement * local))
     frame_a, frame_b = f"{c.name}_a", f"{c.name}_b"
     for fname in (frame_a, frame_b):

@@ -176,47 +176,69 @@ def build_symmetry(
     base = list(base_joints)
     internal = [j for j in joint_names if j not in base]
     if pairs is None:
-        derived = derive_pairs(internal)
-        paired = {j for p in derived for j in p}
+        checked = derive_pairs(internal)
+        paired = {j for p in checked for j in p}
         central = [j for j in internal if j not in paired]
-        checked = derived
     else:
-        checked = []
-        used: dict[str, tuple[str, str]] = {}
-        central = []
-        for pair in pairs:
-            if len(pair) != 2:
-                raise SymmetryError(f"a symmetry pair must have two joint names, got {pair!r}")
-            a, b = pair
-            for j in (a, b):
-                if j in base:
-                    raise SymmetryError(
-                        f"base joint {j!r} cannot be paired; base joints {base} map to themselves"
-                    )
-                if j not in internal:
-                    raise SymmetryError(
-                        f"symmetry pair {pair!r}: unknown joint {j!r}; "
-                        f"joints: {', '.join(internal)}"
-                    )
-                if j in used and not (a == b and used[j] == (a, b)):
-                    raise SymmetryError(
-                        f"joint {j!r} is in two symmetry pairs: {used[j]!r} and {(a, b)!r}"
-                    )
-            used[a] = (a, b)
-            used[b] = (a, b)
-            if a == b:
-                central.append(a)
-            else:
-                checked.append((a, b))
-        missing = [j for j in internal if j not in used]
-        if missing:
-            raise SymmetryError(
-                f"joints {missing} are in no symmetry pair; pair each with its mirror "
-                "(A:B) or give a joint on the mid-plane as a self-pair (J:J)"
-            )
+        checked, central = _explicit_pairs(pairs, base, internal)
+    return Symmetry(
+        joint_pairs=tuple(checked),
+        central_joints=tuple(central),
+        signs=tuple(_pair_signs(checked, actuated, joint_types, world_axes)),
+        joint_names=tuple(joint_names),
+        actuated_joints=tuple(actuated),
+    )
+
+
+def _explicit_pairs(
+    pairs: Sequence[tuple[str, str]], base: list[str], internal: list[str]
+) -> tuple[list[tuple[str, str]], list[str]]:
+    """Check a user's pair list: (left/right pairs, self-paired central joints)."""
+    checked: list[tuple[str, str]] = []
+    used: dict[str, tuple[str, str]] = {}
+    central: list[str] = []
+    for pair in pairs:
+        if len(pair) != 2:
+            raise SymmetryError(f"a symmetry pair must have two joint names, got {pair!r}")
+        a, b = pair
+        for j in (a, b):
+            if j in base:
+                raise SymmetryError(
+                    f"base joint {j!r} cannot be paired; base joints {base} map to themselves"
+                )
+            if j not in internal:
+                raise SymmetryError(
+                    f"symmetry pair {pair!r}: unknown joint {j!r}; joints: {', '.join(internal)}"
+                )
+            if j in used and not (a == b and used[j] == (a, b)):
+                raise SymmetryError(
+                    f"joint {j!r} is in two symmetry pairs: {used[j]!r} and {(a, b)!r}"
+                )
+        used[a] = (a, b)
+        used[b] = (a, b)
+        if a == b:
+            central.append(a)
+        else:
+            checked.append((a, b))
+    missing = [j for j in internal if j not in used]
+    if missing:
+        raise SymmetryError(
+            f"joints {missing} are in no symmetry pair; pair each with its mirror "
+            "(A:B) or give a joint on the mid-plane as a self-pair (J:J)"
+        )
+    return checked, central
+
+
+def _pair_signs(
+    pairs: Sequence[tuple[str, str]],
+    actuated: Sequence[str],
+    joint_types: dict[str, str],
+    world_axes: dict[str, np.ndarray],
+) -> list[int]:
+    """Sign of each pair (+1: same world axis, -1: opposite); checks types and actuation."""
     act = set(actuated)
     signs = []
-    for a, b in checked:
+    for a, b in pairs:
         if joint_types[a] != joint_types[b]:
             raise SymmetryError(
                 f"symmetry pair ({a!r}, {b!r}) joins joints of different types "
@@ -228,10 +250,4 @@ def build_symmetry(
                 "both must be actuated or both passive"
             )
         signs.append(1 if float(np.dot(world_axes[a], world_axes[b])) >= 0.0 else -1)
-    return Symmetry(
-        joint_pairs=tuple(checked),
-        central_joints=tuple(central),
-        signs=tuple(signs),
-        joint_names=tuple(joint_names),
-        actuated_joints=tuple(actuated),
-    )
+    return signs
