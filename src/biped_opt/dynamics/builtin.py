@@ -20,218 +20,16 @@ free-flyer (``q = (p, quaternion x y z w)``, velocity in the child frame) and pl
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import casadi as ca
 import numpy as np
 
+from biped_opt.dynamics.joints import SUPPORTED_JOINTS, joint_info, joint_transform
+from biped_opt.dynamics.spatial import BodyInertia, fcross, mcross, skew
 from biped_opt.errors import BackendError
 
+__all__ = ["SUPPORTED_JOINTS", "BuiltinAlgorithms"]
+
 SX = ca.SX
-
-_AXES = {
-    "X": np.array([1.0, 0.0, 0.0]),
-    "Y": np.array([0.0, 1.0, 0.0]),
-    "Z": np.array([0.0, 0.0, 1.0]),
-}
-
-SUPPORTED_JOINTS = (
-    "JointModelRX",
-    "JointModelRY",
-    "JointModelRZ",
-    "JointModelRevoluteUnaligned",
-    "JointModelRUBX",
-    "JointModelRUBY",
-    "JointModelRUBZ",
-    "JointModelRevoluteUnboundedUnaligned",
-    "JointModelPX",
-    "JointModelPY",
-    "JointModelPZ",
-    "JointModelPrismaticUnaligned",
-    "JointModelFreeFlyer",
-    "JointModelPlanar",
-)
-
-
-# --------------------------------------------------------------------------------------------
-# small SX helpers
-# --------------------------------------------------------------------------------------------
-
-
-def _skew(w: SX) -> SX:
-    return ca.vertcat(
-        ca.horzcat(0, -w[2], w[1]),
-        ca.horzcat(w[2], 0, -w[0]),
-        ca.horzcat(-w[1], w[0], 0),
-    )
-
-
-def _rot_axis(axis: np.ndarray, c: SX, s: SX) -> SX:
-    """Rotation about a unit ``axis`` by the angle whose cosine/sine are ``c``/``s`` (Rodrigues)."""
-    a = np.asarray(axis, dtype=float)
-    if np.allclose(a, _AXES["X"]):
-        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
-    if np.allclose(a, _AXES["Y"]):
-        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
-    if np.allclose(a, _AXES["Z"]):
-        return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
-    k = SX(_skew_np(a))
-    return SX.eye(3) + s * k + (1 - c) * ca.mtimes(k, k)
-
-
-def _skew_np(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def _quat_matrix(x: SX, y: SX, z: SX, w: SX) -> SX:
-    """Rotation matrix of the quaternion ``(x, y, z, w)`` (unit quaternion assumed, as Eigen)."""
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-        ca.horzcat(2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-        ca.horzcat(2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
-    )
-
-
-def _mcross(a: SX, b: SX) -> SX:
-    """Spatial motion cross product ``a x b`` of 6-vectors (linear; angular)."""
-    v, w = a[0:3], a[3:6]
-    v2, w2 = b[0:3], b[3:6]
-    return ca.vertcat(ca.cross(w, v2) + ca.cross(v, w2), ca.cross(w, w2))
-
-
-def _fcross(a: SX, f: SX) -> SX:
-    """Spatial force cross product ``a x* f`` (motion a, force f; both (linear; angular))."""
-    v, w = a[0:3], a[3:6]
-    lin, ang = f[0:3], f[3:6]
-    return ca.vertcat(ca.cross(w, lin), ca.cross(w, ang) + ca.cross(v, lin))
-
-
-@dataclass
-class _BodyInertia:
-    """Spatial inertia about the world origin: mass [kg], first moment h = m c [kg m], and the
-    rotational inertia about the origin Ibar [kg m^2]."""
-
-    mass: float | SX
-    h: SX
-    ibar: SX
-
-    def apply(self, m: SX) -> SX:
-        v, w = m[0:3], m[3:6]
-        f = self.mass * v - ca.cross(self.h, w)
-        n = ca.cross(self.h, v) + ca.mtimes(self.ibar, w)
-        return ca.vertcat(f, n)
-
-    def matrix(self) -> SX:
-        hx = _skew(self.h)
-        return ca.vertcat(
-            ca.horzcat(self.mass * SX.eye(3), -hx),
-            ca.horzcat(hx, self.ibar),
-        )
-
-    def __add__(self, other: _BodyInertia) -> _BodyInertia:
-        return _BodyInertia(self.mass + other.mass, self.h + other.h, self.ibar + other.ibar)
-
-
-@dataclass
-class _JointInfo:
-    index: int
-    parent: int
-    kind: str
-    axis: np.ndarray | None
-    idx_q: int
-    idx_v: int
-    nq: int
-    nv: int
-    placement_R: np.ndarray
-    placement_p: np.ndarray
-    S_local: np.ndarray  # 6 x nv, constant in the child frame
-
-
-def _unaligned_axis(model, i: int, angular: bool) -> np.ndarray:
-    """Axis of an unaligned joint, read from its (constant) motion subspace at the neutral
-    configuration (the Python bindings do not expose ``axis`` for every unaligned joint type)."""
-    import pinocchio as pin  # noqa: PLC0415
-
-    jm = model.joints[i]
-    jd = jm.createData()
-    jm.calc(jd, pin.neutral(model))
-    S = np.asarray(jd.S, dtype=float).reshape(6)
-    axis = S[3:6] if angular else S[0:3]
-    return axis / np.linalg.norm(axis)
-
-
-def _joint_info(model, i: int) -> _JointInfo:
-    jm = model.joints[i]
-    kind = jm.shortname()
-    if kind not in SUPPORTED_JOINTS:
-        name = model.names[i]
-        raise BackendError(
-            f"joint {name!r} has type {kind}, which the builtin backend does not support; "
-            f"supported types: {', '.join(SUPPORTED_JOINTS)} (or use backend='pinocchio')"
-        )
-    axis = None
-    nv = jm.nv
-    S = np.zeros((6, nv))
-    if kind in ("JointModelRX", "JointModelRY", "JointModelRZ"):
-        axis = _AXES[kind[-1]]
-        S[3:6, 0] = axis
-    elif kind in ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ"):
-        axis = _AXES[kind[-1]]
-        S[3:6, 0] = axis
-    elif kind in ("JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"):
-        axis = _unaligned_axis(model, i, angular=True)
-        S[3:6, 0] = axis
-    elif kind in ("JointModelPX", "JointModelPY", "JointModelPZ"):
-        axis = _AXES[kind[-1]]
-        S[0:3, 0] = axis
-    elif kind == "JointModelPrismaticUnaligned":
-        axis = _unaligned_axis(model, i, angular=False)
-        S[0:3, 0] = axis
-    elif kind == "JointModelFreeFlyer":
-        S[:, :] = np.eye(6)
-    elif kind == "JointModelPlanar":
-        S[0, 0] = 1.0
-        S[1, 1] = 1.0
-        S[5, 2] = 1.0
-    placement = model.jointPlacements[i]
-    return _JointInfo(
-        index=i,
-        parent=int(model.parents[i]),
-        kind=kind,
-        axis=axis,
-        idx_q=int(jm.idx_q),
-        idx_v=int(jm.idx_v),
-        nq=int(jm.nq),
-        nv=int(nv),
-        placement_R=np.array(placement.rotation, dtype=float),
-        placement_p=np.array(placement.translation, dtype=float).reshape(3),
-        S_local=S,
-    )
-
-
-def _joint_transform(j: _JointInfo, q: SX) -> tuple[SX, SX]:
-    """(R, p) of the joint's child frame in its parent joint frame (before the placement)."""
-    qj = q[j.idx_q : j.idx_q + j.nq]
-    zero3 = SX.zeros(3, 1)
-    k = j.kind
-    if k in ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"):
-        return _rot_axis(j.axis, ca.cos(qj[0]), ca.sin(qj[0])), zero3
-    if k in ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ"):
-        return _rot_axis(j.axis, qj[0], qj[1]), zero3
-    if k == "JointModelRevoluteUnboundedUnaligned":
-        return _rot_axis(j.axis, qj[0], qj[1]), zero3
-    if k in ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"):
-        return SX.eye(3), SX(j.axis) * qj[0]
-    if k == "JointModelFreeFlyer":
-        return _quat_matrix(qj[3], qj[4], qj[5], qj[6]), qj[0:3]
-    if k == "JointModelPlanar":
-        return _rot_axis(_AXES["Z"], qj[2], qj[3]), ca.vertcat(qj[0], qj[1], 0)
-    raise BackendError(f"unsupported joint type {k}")  # unreachable: checked in _joint_info
-
-
-# --------------------------------------------------------------------------------------------
-# the algorithms
-# --------------------------------------------------------------------------------------------
 
 
 class BuiltinAlgorithms:
@@ -241,7 +39,7 @@ class BuiltinAlgorithms:
         self.model = model
         self.nq = int(model.nq)
         self.nv = int(model.nv)
-        self.joints = [_joint_info(model, i) for i in range(1, model.njoints)]
+        self.joints = [joint_info(model, i) for i in range(1, model.njoints)]
         self.armature = np.array(model.armature, dtype=float).reshape(-1)
         g = model.gravity
         self.gravity = np.concatenate(
@@ -269,7 +67,7 @@ class BuiltinAlgorithms:
         oR: dict[int, SX] = {0: SX.eye(3)}
         op: dict[int, SX] = {0: SX.zeros(3, 1)}
         for j in self.joints:
-            RJ, pJ = _joint_transform(j, q)
+            RJ, pJ = joint_transform(j, q)
             R0 = SX(j.placement_R)
             p0 = SX(j.placement_p)
             R_l = ca.mtimes(R0, RJ)
@@ -291,15 +89,15 @@ class BuiltinAlgorithms:
             S[j.index] = ca.horzcat(*cols)
         return S
 
-    def body_inertias(self, oR: dict, op: dict) -> dict[int, _BodyInertia]:
-        out: dict[int, _BodyInertia] = {}
+    def body_inertias(self, oR: dict, op: dict) -> dict[int, BodyInertia]:
+        out: dict[int, BodyInertia] = {}
         for j, (m, c, I_c) in zip(self.joints, self._inertia, strict=True):
             R = oR[j.index]
             cw = op[j.index] + ca.mtimes(R, SX(c))
             I_w = ca.mtimes(ca.mtimes(R, SX(I_c)), R.T)
-            cx = _skew(cw)
+            cx = skew(cw)
             ibar = I_w - m * ca.mtimes(cx, cx)
-            out[j.index] = _BodyInertia(m, m * cw, ibar)
+            out[j.index] = BodyInertia(m, m * cw, ibar)
         return out
 
     def _velocities(self, S: dict, v: SX) -> dict[int, SX]:
@@ -312,7 +110,7 @@ class BuiltinAlgorithms:
         A: dict[int, SX] = {0: a0}
         for j in self.joints:
             sv = ca.mtimes(S[j.index], v[j.idx_v : j.idx_v + j.nv])
-            acc = A[j.parent] + _mcross(V[j.parent], sv)
+            acc = A[j.parent] + mcross(V[j.parent], sv)
             if a is not None:
                 acc = acc + ca.mtimes(S[j.index], a[j.idx_v : j.idx_v + j.nv])
             A[j.index] = acc
@@ -330,7 +128,7 @@ class BuiltinAlgorithms:
         F: dict[int, SX] = {}
         for j in self.joints:
             i = j.index
-            F[i] = Y[i].apply(A[i]) + _fcross(V[i], Y[i].apply(V[i]))
+            F[i] = Y[i].apply(A[i]) + fcross(V[i], Y[i].apply(V[i]))
         tau = [None] * self.nv
         for j in reversed(self.joints):
             i = j.index
@@ -378,8 +176,8 @@ class BuiltinAlgorithms:
         for j in self.joints:
             i = j.index
             IA[i] = Y[i].matrix()
-            pA[i] = _fcross(V[i], Y[i].apply(V[i]))
-            cb[i] = _mcross(V[j.parent], ca.mtimes(S[i], v[j.idx_v : j.idx_v + j.nv]))
+            pA[i] = fcross(V[i], Y[i].apply(V[i]))
+            cb[i] = mcross(V[j.parent], ca.mtimes(S[i], v[j.idx_v : j.idx_v + j.nv]))
         U: dict[int, SX] = {}
         Dinv: dict[int, SX] = {}
         u: dict[int, SX] = {}
@@ -434,7 +232,7 @@ class BuiltinAlgorithms:
         op: dict[int, SX] = {0: SX.zeros(3, 1)}
         for i in self._support[jid]:
             j = self.joints[i - 1]
-            RJ, pJ = _joint_transform(j, q)
+            RJ, pJ = joint_transform(j, q)
             R0 = SX(j.placement_R)
             R_l = ca.mtimes(R0, RJ)
             p_l = SX(j.placement_p) + ca.mtimes(R0, pJ)
@@ -482,7 +280,7 @@ class BuiltinAlgorithms:
         for i in self._support[jid]:
             j = self.joints[i - 1]
             sv = ca.mtimes(S[i], v[j.idx_v : j.idx_v + j.nv])
-            Ap = Ap + _mcross(Vp, sv)
+            Ap = Ap + mcross(Vp, sv)
             Vp = Vp + sv
         w = Vp[3:6]
         vel_p = Vp[0:3] + ca.cross(w, p)

@@ -25,10 +25,10 @@ import casadi as ca
 
 from biped_opt.dynamics.multibody import Multibody
 from biped_opt.errors import BackendError, UnknownNameError
+from biped_opt.model.planar import CONTACT_ROWS
+from biped_opt.vocabulary import FootKind
 
 SX = ca.SX
-
-_PLANAR_ROWS = {"flat": (0, 2, 4), "point": (0, 2)}
 
 
 class ContactSet:
@@ -54,8 +54,10 @@ class ContactSet:
             active.append(by_name[name])
         self.feet = tuple(active)
         for f in self.feet:
-            if f.kind not in _PLANAR_ROWS:
-                raise BackendError(f"foot {f.name!r} has kind {f.kind!r}; valid: 'flat', 'point'")
+            if f.kind not in CONTACT_ROWS:
+                raise BackendError(
+                    f"foot {f.name!r} has kind {str(f.kind)!r}; valid: 'flat', 'point'"
+                )
             multibody.frame_id(f.frame)
         self.loops = tuple(getattr(robot, "loops", ()))
         for lp in self.loops:
@@ -65,7 +67,7 @@ class ContactSet:
         self.row_labels: list[str] = []
         k = 0
         for f in self.feet:
-            n = len(_PLANAR_ROWS[f.kind])
+            n = len(CONTACT_ROWS[f.kind])
             self.slices[f.name] = slice(k, k + n)
             comps = ("f_x", "f_z", "m_y")[:n]
             self.row_labels += [f"{f.name}.{c}" for c in comps]
@@ -86,6 +88,7 @@ class ContactSet:
 
     @property
     def foot_names(self) -> tuple[str, ...]:
+        """Names of the active feet, in row order."""
         return tuple(f.name for f in self.feet)
 
     # ---- expressions -------------------------------------------------------------------------
@@ -95,7 +98,7 @@ class ContactSet:
         for f in self.feet:
             p = self.mb.frame_position(f.frame)(q)
             rows += [p[0], p[2]]
-            if f.kind == "flat":
+            if f.kind == FootKind.FLAT:
                 R = self.mb.frame_rotation(f.frame)(q)
                 rows.append(ca.atan2(R[0, 2], R[0, 0]))
         for lp in self.loops:
@@ -107,7 +110,7 @@ class ContactSet:
         blocks = []
         for f in self.feet:
             J = self.mb.frame_jacobian(f.frame)(q)
-            blocks.append(J[list(_PLANAR_ROWS[f.kind]), :])
+            blocks.append(J[list(CONTACT_ROWS[f.kind]), :])
         for lp in self.loops:
             J = self.mb.frame_jacobian(lp.frame_b)(q) - self.mb.frame_jacobian(lp.frame_a)(q)
             blocks.append(J[[0, 2], :])
@@ -118,7 +121,7 @@ class ContactSet:
         blocks = []
         for f in self.feet:
             d = self.mb.frame_drift(f.frame)(q, v)
-            blocks.append(d[list(_PLANAR_ROWS[f.kind])])
+            blocks.append(d[list(CONTACT_ROWS[f.kind])])
         for lp in self.loops:
             d = self.mb.frame_drift(lp.frame_b)(q, v) - self.mb.frame_drift(lp.frame_a)(q, v)
             blocks.append(d[[0, 2]])

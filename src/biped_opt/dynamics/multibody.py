@@ -18,117 +18,48 @@ attribute / method          Function                       meaning
 ``mb.com``                  ``com(q) -> c``                centre of mass [m], world
 ==========================  =============================  ===============================
 
-Backends: ``"pinocchio"`` uses ``pinocchio.casadi`` (a compiled add-on, not in PyPI's ``pin``;
-``scripts/build_pinocchio_casadi.sh`` builds it); ``"builtin"`` uses the CasADi SX port of the
-algorithms in :mod:`biped_opt.dynamics.builtin`.  ``"auto"`` takes ``pinocchio`` when
-``pinocchio.casadi`` imports and ``builtin`` otherwise; the environment variable
-``BIPED_OPT_BACKEND`` (``pinocchio`` | ``builtin`` | ``auto``) overrides ``"auto"``.
+Backends (:class:`~biped_opt.vocabulary.Backend`): ``PINOCCHIO`` uses ``pinocchio.casadi``
+(:mod:`biped_opt.dynamics.pinocchio_backend`; a compiled add-on, not in PyPI's ``pin``);
+``BUILTIN`` uses the CasADi SX port of the algorithms in :mod:`biped_opt.dynamics.builtin`.
+``AUTO`` is resolved by :func:`~biped_opt.dynamics.backend_choice.resolve_backend`.
 Both backends produce Functions with the same names, inputs and outputs; the model's
 ``armature`` is included by both (rnea adds ``armature * a``, crba adds it to the diagonal).
 """
 
 from __future__ import annotations
 
-import os
-import warnings
 from typing import Any
 
 import casadi as ca
+import pinocchio as pin
 
+from biped_opt.dynamics.backend_choice import (
+    BACKENDS,
+    ENV_BACKEND,
+    parse_backend,
+    resolve_backend,
+)
 from biped_opt.dynamics.builtin import BuiltinAlgorithms
-from biped_opt.errors import BackendError, UnknownNameError
+from biped_opt.dynamics.pinocchio_backend import PinocchioAlgorithms, pinocchio_casadi_available
+from biped_opt.errors import UnknownNameError
+from biped_opt.vocabulary import Backend
 
-BACKENDS = ("auto", "pinocchio", "builtin")
-ENV_BACKEND = "BIPED_OPT_BACKEND"
+__all__ = [
+    "BACKENDS",
+    "ENV_BACKEND",
+    "Multibody",
+    "parse_backend",
+    "pinocchio_casadi_available",
+    "resolve_backend",
+]
 
-
-def pinocchio_casadi_available() -> tuple[bool, str]:
-    """Whether ``pinocchio.casadi`` imports here, and the reason when it does not."""
-    try:
-        _import_cpin()
-    except BackendError as exc:
-        return False, str(exc)
-    return True, ""
-
-
-def _import_cpin() -> Any:
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            import pinocchio.casadi as cpin  # noqa: PLC0415
-    except ImportError as exc:
-        raise BackendError(
-            "the 'pinocchio' backend needs pinocchio.casadi, which is not importable here "
-            f"({exc}); PyPI's pin wheels do not include it: install the add-on wheel or build it "
-            "with scripts/build_pinocchio_casadi.sh, or use backend='builtin'"
-        ) from exc
-    return cpin
-
-
-def resolve_backend(backend: str) -> str:
-    """Map ``"auto"`` (and the ``BIPED_OPT_BACKEND`` override) to a concrete backend name."""
-    if backend not in BACKENDS:
-        raise BackendError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
-    if backend == "auto":
-        env = os.environ.get(ENV_BACKEND, "auto").strip().lower() or "auto"
-        if env not in BACKENDS:
-            raise BackendError(
-                f"environment variable {ENV_BACKEND}={env!r} is not a backend; "
-                f"valid: {', '.join(BACKENDS)}"
-            )
-        if env != "auto":
-            return env
-        ok, _ = pinocchio_casadi_available()
-        return "pinocchio" if ok else "builtin"
-    return backend
-
-
-class _PinocchioAlgorithms:
-    """The same operations as :class:`BuiltinAlgorithms`, evaluated through pinocchio.casadi."""
-
-    def __init__(self, model) -> None:
-        self.cpin = _import_cpin()
-        self.model = model
-        self.cmodel = self.cpin.Model(model)
-        self.nq = int(model.nq)
-        self.nv = int(model.nv)
-
-    def _data(self):
-        return self.cmodel.createData()
-
-    def rnea(self, q, v, a):
-        return self.cpin.rnea(self.cmodel, self._data(), q, v, a)
-
-    def crba(self, q):
-        M = self.cpin.crba(self.cmodel, self._data(), q)
-        # pinocchio fills the upper triangle only
-        return ca.triu(M) + ca.triu(M, False).T
-
-    def aba(self, q, v, tau):
-        return self.cpin.aba(self.cmodel, self._data(), q, v, tau)
-
-    def frame_placement(self, q, frame_id):
-        d = self._data()
-        self.cpin.framesForwardKinematics(self.cmodel, d, q)
-        M = d.oMf[frame_id]
-        return M.rotation, M.translation
-
-    def frame_jacobian(self, q, frame_id):
-        d = self._data()
-        return self.cpin.computeFrameJacobian(
-            self.cmodel, d, q, frame_id, self.cpin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
-
-    def frame_drift(self, q, v, frame_id):
-        d = self._data()
-        self.cpin.forwardKinematics(self.cmodel, d, q, v, ca.SX.zeros(self.nv, 1))
-        acc = self.cpin.getFrameClassicalAcceleration(
-            self.cmodel, d, frame_id, self.cpin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
-        return ca.vertcat(acc.linear, acc.angular)
-
-    def center_of_mass(self, q):
-        return self.cpin.centerOfMass(self.cmodel, self._data(), q, False)
+_FRAME_TYPE_ORDER = (
+    pin.FrameType.OP_FRAME,
+    pin.FrameType.BODY,
+    pin.FrameType.FIXED_JOINT,
+    pin.FrameType.JOINT,
+    pin.FrameType.SENSOR,
+)
 
 
 class Multibody:
@@ -136,18 +67,22 @@ class Multibody:
 
     Args:
         model: the Pinocchio model (numeric, ``double`` scalar).
-        backend: ``"auto"`` | ``"pinocchio"`` | ``"builtin"``.
+        backend: a :class:`~biped_opt.vocabulary.Backend` or its name (``"auto"``,
+            ``"pinocchio"``, ``"builtin"``).  ``AUTO`` is resolved here, once: to the value of
+            the environment variable ``BIPED_OPT_BACKEND`` when it names a concrete backend,
+            else to ``PINOCCHIO`` when ``pinocchio.casadi`` imports and ``BUILTIN`` otherwise.
+            The resolved backend is :attr:`backend`.
 
     Raises:
         BackendError: unknown backend, ``pinocchio.casadi`` missing for ``"pinocchio"``, or a
             joint type the builtin backend does not support.
     """
 
-    def __init__(self, model, backend: str = "auto") -> None:
+    def __init__(self, model: pin.Model, backend: Backend | str = Backend.AUTO) -> None:
         self.model = model
-        self.backend = resolve_backend(backend)
-        if self.backend == "pinocchio":
-            self._alg: Any = _PinocchioAlgorithms(model)
+        self.backend: Backend = resolve_backend(backend)
+        if self.backend is Backend.PINOCCHIO:
+            self._alg: Any = PinocchioAlgorithms(model)
         else:
             self._alg = BuiltinAlgorithms(model)
         self.nq = int(model.nq)
@@ -159,7 +94,7 @@ class Multibody:
         self._tau = ca.SX.sym("tau", self.nv)
 
     def __repr__(self) -> str:
-        return f"Multibody(nq={self.nq}, nv={self.nv}, backend={self.backend!r})"
+        return f"Multibody(nq={self.nq}, nv={self.nv}, backend={self.backend.value!r})"
 
     # ---- helpers -----------------------------------------------------------------------------
 
@@ -174,16 +109,7 @@ class Multibody:
             raise UnknownNameError("frame", name, {f.name for f in self.model.frames})
         if len(matches) == 1:
             return matches[0]
-        import pinocchio as pin  # noqa: PLC0415
-
-        order = [
-            pin.FrameType.OP_FRAME,
-            pin.FrameType.BODY,
-            pin.FrameType.FIXED_JOINT,
-            pin.FrameType.JOINT,
-            pin.FrameType.SENSOR,
-        ]
-        return min(matches, key=lambda i: order.index(self.model.frames[i].type))
+        return min(matches, key=lambda i: _FRAME_TYPE_ORDER.index(self.model.frames[i].type))
 
     def _cached(self, key: tuple, build) -> ca.Function:
         fn = self._cache.get(key)

@@ -17,10 +17,12 @@ import casadi as ca
 import numpy as np
 
 from biped_opt.errors import BackendError
+from biped_opt.model.planar import BASE_JOINTS
 
 SX = ca.SX
 
-PLANAR_BASE_JOINTS = ("base_x", "base_z", "base_pitch")
+PLANAR_BASE_JOINTS = BASE_JOINTS
+"""The planar base joints, whose columns the leg Jacobian drops (see the module docstring)."""
 
 
 def cartesian_stiffness(J_L, k):
