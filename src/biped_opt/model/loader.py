@@ -11,6 +11,7 @@ configuration.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,7 @@ from biped_opt.model.symmetry import Symmetry, build_symmetry
 __all__ = ["BASE_JOINTS", "load_robot"]
 
 
+# longer than 60 lines only by its docstring, which documents every keyword; the body is short
 def load_robot(
     source: str | Path = "softlegs",
     *,
@@ -80,6 +82,58 @@ def load_robot(
     urdf_rewrite.strip_floating_root(desc)
     urdf_rewrite.replace_continuous(desc)
 
+    built = _planar_model(desc, path, reduce)
+    model = built.model
+    loops = _add_loops(model, desc.constraints, path)
+
+    overrides = ActuatorOverrides(torque_limit, motor_inertia, motor_damping)
+    actuated, actuators = resolve_actuators(model, desc, built.locked, overrides, srdf, path)
+    joint_names = [model.names[j] for j in range(1, model.njoints)]
+    robot = Robot(
+        name=desc.name,
+        model=model,
+        urdf_path=path,
+        actuated_joints=tuple(actuated),
+        actuators=tuple(actuators),
+        actuated_v_indices=np.array(
+            [model.joints[model.getJointId(j)].idx_v for j in actuated], dtype=int
+        ),
+        feet=find_feet(model, feet, path),
+        loops=loops,
+        symmetry=_symmetry(model, actuated, built.axes, joint_pairs),
+        passive_joints=tuple(
+            n for n in joint_names if n not in BASE_JOINTS and n not in set(actuated)
+        ),
+        locked_joints=tuple(built.locked),
+        source=kind,
+        link_masses=masses,
+        _visual_builder=_visual_builder(built, path),
+    )
+    validation.check_robot(robot, mirrored_inertia=mirrored_inertia)
+    robot._q_reference = solve_reference(robot, desc.reference, path)
+    return robot
+
+
+# ----------------------------------------------------------------------------------- building
+
+
+@dataclass(frozen=True)
+class _PlanarBuild:
+    """The planar model and what its visual geometry is built from."""
+
+    full: pin.Model  # with the planar base, before the sagittal reduction
+    model: pin.Model  # the planar model (``full`` when nothing was locked)
+    xml: str  # URDF text of ``full``
+    q_full: np.ndarray  # configuration of ``full`` at which locked joints are held
+    locked: list[str]
+    lock_ids: list[int]
+    reduced: bool
+    axes: JointAxes  # world axes of the model's joints at q = neutral
+
+
+def _planar_model(desc: ux.UrdfDescription, path: Path, reduce: bool) -> _PlanarBuild:
+    """Find the plane of motion, add the planar base and, for a 3D robot, lock the joints that
+    leave the plane (``reduce``); the model gets its limits and is checked."""
     # plane of motion, from the fixed-base tree at the reference posture
     probe = _build(urdf_rewrite.tree_xml(desc), path)
     rotation, out_of_plane = plane_rotation(
@@ -99,37 +153,7 @@ def load_robot(
     model.name = desc.name
     _set_limits(model, desc.continuous_joints)
     final_axes = check_planar_model(model, path, reduce, locked)
-    loops = _add_loops(model, desc.constraints, path)
-
-    overrides = ActuatorOverrides(torque_limit, motor_inertia, motor_damping)
-    actuated, actuators = resolve_actuators(model, desc, locked, overrides, srdf, path)
-    joint_names = [model.names[j] for j in range(1, model.njoints)]
-    robot = Robot(
-        name=desc.name,
-        model=model,
-        urdf_path=path,
-        actuated_joints=tuple(actuated),
-        actuators=tuple(actuators),
-        actuated_v_indices=np.array(
-            [model.joints[model.getJointId(j)].idx_v for j in actuated], dtype=int
-        ),
-        feet=find_feet(model, feet, path),
-        loops=loops,
-        symmetry=_symmetry(model, actuated, final_axes, joint_pairs),
-        passive_joints=tuple(
-            n for n in joint_names if n not in BASE_JOINTS and n not in set(actuated)
-        ),
-        locked_joints=tuple(locked),
-        source=kind,
-        link_masses=masses,
-        _visual_builder=_visual_builder(full, model, xml_base, path, lock_ids, q_full, reduce),
-    )
-    validation.check_robot(robot, mirrored_inertia=mirrored_inertia)
-    robot._q_reference = solve_reference(robot, desc.reference, path)
-    return robot
-
-
-# ----------------------------------------------------------------------------------- building
+    return _PlanarBuild(full, model, xml_base, q_full, locked, lock_ids, reduce, final_axes)
 
 
 def _build(xml: str, path: Path) -> pin.Model:
@@ -231,15 +255,7 @@ def _add_loop_frames(
 # ----------------------------------------------------------------------------------- visuals
 
 
-def _visual_builder(
-    full: pin.Model,
-    model: pin.Model,
-    xml: str,
-    path: Path,
-    lock_ids: list[int],
-    q_lock: np.ndarray,
-    reduced: bool,
-):
+def _visual_builder(built: _PlanarBuild, path: Path):
     """A function building the visual GeometryModel on demand (meshes can be slow to load)."""
     dirs = [str(path.parent), str(path.parent.parent), str(path.parent.parent.parent)]
     erd = example_robot_data_dir()
@@ -248,11 +264,14 @@ def _visual_builder(
 
     def build() -> pin.GeometryModel | None:
         try:
-            if reduced and lock_ids:
-                geom = pin.buildGeomFromUrdfString(full, xml, pin.VISUAL, package_dirs=dirs)
-                _, geom = pin.buildReducedModel(full, geom, lock_ids, q_lock)
+            if built.reduced and built.lock_ids:
+                full = built.full
+                geom = pin.buildGeomFromUrdfString(full, built.xml, pin.VISUAL, package_dirs=dirs)
+                _, geom = pin.buildReducedModel(full, geom, built.lock_ids, built.q_full)
             else:
-                geom = pin.buildGeomFromUrdfString(model, xml, pin.VISUAL, package_dirs=dirs)
+                geom = pin.buildGeomFromUrdfString(
+                    built.model, built.xml, pin.VISUAL, package_dirs=dirs
+                )
         except (RuntimeError, ValueError, OSError):
             return None
         return geom
