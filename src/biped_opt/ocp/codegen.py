@@ -6,8 +6,9 @@ written as C, compiled with the system C compiler into a shared library and kept
 folder under the sha256 of the functions' serialized expressions, the casadi version, the
 compiler and its flags.  Each library has a manifest with the sha256 of its bytes; a library
 whose manifest is missing, stale or does not match is deleted and built again, so a damaged
-file is never loaded.  Without a C compiler (or with ``BIPED_OPT_COMPILE=0``) nothing is
-compiled and the functions run in casadi's virtual machine.
+file is never loaded.  Without a C compiler (or with ``BIPED_OPT_COMPILE=0``, see
+:attr:`biped_opt.ocp.SolverOptions.compiler`) nothing is compiled and the functions run in
+casadi's virtual machine.
 
 The build can run in the background (a separate process): the solve goes on with the virtual
 machine and the library is used as soon as it is in the cache (by the next solver made, in this
@@ -33,8 +34,10 @@ __all__ = [
     "COMPILE_ENV",
     "FLAGS",
     "build_library",
+    "clear_compiled_libraries",
     "compiled_cache_dir",
     "compiler",
+    "find_compiler",
     "library_key",
     "load_library",
     "request_library",
@@ -54,14 +57,19 @@ in about 50 s and evaluates the Hessian in 3.3 ms (virtual machine: 19 ms); -O0 
 _STALE_BUILD_S = 900.0
 
 
-def compiler() -> str | None:
-    """Path of the C compiler, or None when there is none (or compilation is switched off)."""
-    if os.environ.get(COMPILE_ENV, "").strip() == "0":
-        return None
-    name = os.environ.get(CC_ENV, "").strip()
+def find_compiler(name: str | None = None) -> str | None:
+    """Path of the C compiler ``name`` (default ``cc``, else ``gcc``) on PATH, or None."""
     if name:
         return shutil.which(name)
     return shutil.which("cc") or shutil.which("gcc")
+
+
+def compiler() -> str | None:
+    """Path of the C compiler named by the environment (``$BIPED_OPT_CC``, else ``cc``, else
+    ``gcc``), or None when there is none or ``$BIPED_OPT_COMPILE`` is ``0``."""
+    if os.environ.get(COMPILE_ENV, "").strip() == "0":
+        return None
+    return find_compiler(os.environ.get(CC_ENV, "").strip() or None)
 
 
 def compiled_cache_dir() -> Path:
@@ -92,11 +100,12 @@ def _sha256(path: Path) -> str:
 
 
 def load_library(
-    functions: list[ca.Function], folder: Path | None = None
+    functions: list[ca.Function], folder: Path | None = None, cc: str | None = None
 ) -> dict[str, ca.Function] | None:
     """The compiled versions of ``functions`` by name from the cache, or None (no compiler, not
-    built yet, or a damaged / stale entry, which is then removed)."""
-    cc = compiler()
+    built yet, or a damaged / stale entry, which is then removed).  ``cc``: the compiler's
+    path (default :func:`compiler`)."""
+    cc = cc or compiler()
     if cc is None:
         return None
     folder = folder or compiled_cache_dir()
@@ -132,12 +141,13 @@ def build_library(c_file: Path, lib: Path, manifest: Path, cc: str, names: list[
 
 
 def request_library(
-    functions: list[ca.Function], wait: bool, folder: Path | None = None
+    functions: list[ca.Function], wait: bool, folder: Path | None = None, cc: str | None = None
 ) -> dict[str, ca.Function] | None:
     """The compiled functions: from the cache, else built now (``wait``) or in a background
-    process (returns None; a later call finds the library).  None without a compiler."""
-    found = load_library(functions, folder)
-    cc = compiler()
+    process (returns None; a later call finds the library).  None without a compiler.
+    ``cc``: the compiler's path (default :func:`compiler`)."""
+    cc = cc or compiler()
+    found = load_library(functions, folder, cc)
     if found is not None or cc is None:
         return found
     folder = folder or compiled_cache_dir()
@@ -163,7 +173,20 @@ def request_library(
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     except (OSError, subprocess.CalledProcessError):
         return None  # no cache folder or the compiler failed: the virtual machine
-    return load_library(functions, folder)
+    return load_library(functions, folder, cc)
+
+
+def clear_compiled_libraries(folder: Path | None = None) -> int:
+    """Delete the compiled libraries, their manifests and build locks in ``folder`` (default
+    :func:`compiled_cache_dir`); returns how many files were removed.  Solvers made before
+    keep the libraries they loaded (see :func:`biped_opt.ocp.clear_solver_cache`)."""
+    folder = Path(folder) if folder is not None else compiled_cache_dir()
+    removed = 0
+    for pattern in ("*.so", "*.json", "*.building"):
+        for path in folder.glob(pattern):
+            path.unlink(missing_ok=True)
+            removed += 1
+    return removed
 
 
 def _main(argv: list[str]) -> int:

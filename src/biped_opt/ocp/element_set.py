@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 from biped_opt.ocp import codegen
@@ -33,16 +34,21 @@ class ElementSet:
         """Every element function, in a fixed order (what the compiled library holds)."""
         return [fn for d in self.derivatives for fn in d.functions()]
 
-    def refresh(self, mode: str) -> bool:
+    def refresh(self, mode: str, folder: Path | None = None, compiler: str | None = None) -> bool:
         """Look for (``mode`` "background": request once; "wait": build now) the compiled
-        library; True when it was newly found (solvers made before should be remade)."""
+        library in ``folder`` (default :func:`~biped_opt.ocp.codegen.compiled_cache_dir`)
+        built with ``compiler`` (a name or path; None: ``cc``, else ``gcc``; ``""``: none);
+        True when it was newly found (solvers made before should be remade)."""
         if self._compiled is not None or mode == "off":
             return False
-        if mode == "wait" or not self._requested:
-            found = codegen.request_library(self.all_functions(), wait=mode == "wait")
+        cc = codegen.find_compiler(compiler) if compiler != "" else None
+        if cc is None:
+            found = None
+        elif mode == "wait" or not self._requested:
+            found = codegen.request_library(self.all_functions(), mode == "wait", folder, cc)
             self._requested = True
         else:
-            found = codegen.load_library(self.all_functions())
+            found = codegen.load_library(self.all_functions(), folder, cc)
         if found is None:
             return False
         n_w, n_c, n_g = self._nlp_sizes
