@@ -22,7 +22,7 @@ from biped_opt.ocp import (
     transcribe,
 )
 from biped_opt.ocp.codegen import CC_ENV, COMPILE_ENV
-from biped_opt.ocp.solver import clear_solver_cache
+from biped_opt.ocp.solver import clear_solver_cache, solver_setup
 
 N = 8
 OPTS = SolverOptions(tol=1e-10, constr_viol_tol=1e-10, compile="wait")
@@ -59,7 +59,7 @@ def _solve_fresh(distance: float = 1.0, duration: float = 1.5):
     sol = solve(nlp, OPTS)
     assert sol.success
     assert sol.cost == pytest.approx(_optimum(distance, duration), rel=1e-8)
-    return nlp.solver_setup
+    return solver_setup(nlp)
 
 
 @pytest.fixture
@@ -123,4 +123,4 @@ def test_compilation_switched_off(cache) -> None:
     nlp = _rest_to_rest(1.0, 1.5)
     sol = solve(nlp, off)
     assert sol.cost == pytest.approx(_optimum(1.0, 1.5), rel=1e-8)
-    assert not nlp.solver_setup["compiled"] and not list(cache.glob("*.so"))
+    assert not solver_setup(nlp)["compiled"] and not list(cache.glob("*.so"))

@@ -17,7 +17,7 @@ from biped_opt.gaits.guess import soft_guess_from_rigid
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait, staged_solve
 from biped_opt.model import load_robot
 from biped_opt.ocp import solve
-from biped_opt.ocp.solver import _nlpsol, clear_solver_cache
+from biped_opt.ocp.solver import clear_solver_cache, nlpsol, solver_setup
 from biped_opt.ocp.structured import element_derivatives, nlp_functions
 
 EXPANDED = dataclasses.replace(DEFAULT_SOLVER, derivatives="expanded")
@@ -30,7 +30,7 @@ def robot():
 
 def _reference(nlp):
     """The derivative functions of the expanded engine's solver (the engine before elements)."""
-    solver = _nlpsol(nlp, EXPANDED, False)
+    solver = nlpsol(nlp, EXPANDED.resolved(), False)
     return (solver.get_function(n) for n in ("nlp_grad_f", "nlp_jac_g", "nlp_hess_l"))
 
 
@@ -115,13 +115,13 @@ def test_soft_walk_optimum_is_the_expanded_engine_optimum(robot) -> None:
     soft_guess_from_rigid(gp, seed)
     new = staged_solve(gp, DEFAULT_SOLVER, max_switch_steps=0)
     assert new.success, new.status
-    assert gp.nlp.solver_setup["engine"] == "elements"
+    assert solver_setup(gp.nlp)["engine"] == "elements"
     nlp = gp.nlp
     for ph in nlp.problem.phases:
         i = int(nlp.phase_layout(ph).duration.indices[0])
         nlp.lbx[i] = nlp.ubx[i] = new.w[i]
     old = solve(nlp, EXPANDED, warm_start=new)
     assert old.success and old.iterations <= 20
-    assert nlp.solver_setup["engine"] == "expanded"
+    assert solver_setup(nlp)["engine"] == "expanded"
     assert old.cost == pytest.approx(new.cost, rel=1e-6)
     assert _active_set(nlp, new) == _active_set(nlp, old)

@@ -26,7 +26,7 @@ from biped_opt.ocp import (
     solve,
     transcribe,
 )
-from biped_opt.ocp.solver import CACHE_ENV, clear_solver_cache
+from biped_opt.ocp.solver import CACHE_ENV, clear_solver_cache, solver_setup
 
 OPTS = SolverOptions(tol=1e-10, constr_viol_tol=1e-10)
 EXPANDED = dataclasses.replace(OPTS, derivatives="expanded")
@@ -66,15 +66,15 @@ def test_one_solver_serves_nlps_that_differ_in_numbers() -> None:
     assert a.structure_key() == b.structure_key()
     assert not np.allclose(a.c_value, b.c_value)
     sa = solve(a, OPTS)
-    assert a.solver_setup["source"] == "generated"
+    assert solver_setup(a)["source"] == "generated"
     assert sa.cost == pytest.approx(optimum(1.0, 1.0, 1.0), rel=1e-8)
     sb = solve(b, OPTS)
-    assert b.solver_setup["source"] == "memory"
+    assert solver_setup(b)["source"] == "memory"
     assert sb.success and sb.cost == pytest.approx(optimum(2.0, 1.5, 3.0), rel=1e-8)
     assert sb.durations["move"] == pytest.approx(1.5)
     clear_solver_cache()
     fresh = solve(b, OPTS)
-    assert b.solver_setup["source"] == "generated"
+    assert solver_setup(b)["source"] == "generated"
     np.testing.assert_allclose(sb.w, fresh.w, atol=1e-9)
 
 
@@ -104,19 +104,19 @@ def test_derivative_cache_on_disk(tmp_path, monkeypatch) -> None:
     clear_solver_cache()
     a = _rest_to_rest(1.0, 1.0, 1.0, guess=1.0)
     solve(a, EXPANDED)
-    assert a.solver_setup["source"] == "generated"
+    assert solver_setup(a)["source"] == "generated"
     files = sorted(tmp_path.glob("*.casadi"))
     assert len(files) == 3 and all(a.structure_key() in f.name for f in files)
     clear_solver_cache()
     b = _rest_to_rest(0.5, 2.0, 1.0, guess=1.0)
     sb = solve(b, EXPANDED)
-    assert b.solver_setup["source"] == "disk"
+    assert solver_setup(b)["source"] == "disk"
     assert sb.cost == pytest.approx(optimum(0.5, 2.0, 1.0), rel=1e-8)
     files[0].write_bytes(b"not a casadi function")
     clear_solver_cache()
     c = _rest_to_rest(0.5, 2.0, 1.0, guess=1.0)
     sc = solve(c, EXPANDED)
-    assert c.solver_setup["source"] == "generated"
+    assert solver_setup(c)["source"] == "generated"
     assert sc.cost == pytest.approx(sb.cost, rel=1e-10)
     ca.Function.load(str(files[0]))  # rewritten with a valid function
     clear_solver_cache()
@@ -148,7 +148,7 @@ def test_shared_gait_solver_matches_a_fresh_one() -> None:
     assert staged_solve(first, DEFAULT_SOLVER).success
     second = build_gait(robot, "walk", "rigid", 0.35, 0.01, opts)
     shared = staged_solve(second, DEFAULT_SOLVER)
-    assert second.nlp.solver_setup["source"] == "memory"
+    assert solver_setup(second.nlp)["source"] == "memory"
     clear_solver_cache()
     again = build_gait(robot, "walk", "rigid", 0.35, 0.01, opts)
     fresh = staged_solve(again, DEFAULT_SOLVER)

@@ -1,0 +1,113 @@
+"""The staged strategy of :mod:`biped_opt.ocp.staged` on a small generic two-phase problem (no
+robot): named blocks are fixed in the first stage and released after, the switching time is
+optimised, and every bound is as before when the solve ends, also when it fails."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from biped_opt.ocp import (
+    BoundaryConstraint,
+    Continuity,
+    FreeDuration,
+    Parameter,
+    Phase,
+    Problem,
+    SolverOptions,
+    transcribe,
+)
+from biped_opt.ocp import staged as ocp_staged
+
+OPTS = SolverOptions(tol=1e-10, constr_viol_tol=1e-10)
+
+
+def _two_phase_nlp():
+    """Move a double integrator from rest at 0 to rest at the parameter ``target`` in a total
+    time of 2 s over two phases of free duration; cost: int u^2 (first phase weighted 4x)
+    plus (target - 1)^2."""
+    x, xd = ca.SX.sym("x", 2), ca.SX.sym("xd", 2)
+    z, u, p = ca.SX.sym("z", 0), ca.SX.sym("u", 1), ca.SX.sym("p", 1)
+    f = ca.Function("F", [x, xd, z, u, p], [xd - ca.vertcat(x[1], u)])
+
+    def cost(w):
+        return ca.Function("L", [x, u, z, p], [w * ca.sumsqr(u) + 0.5 * (p - 1.0) ** 2])
+
+    start = BoundaryConstraint("rest", ca.Function("b", [x, p], [x]), [0, 0], [0, 0])
+    end = BoundaryConstraint("goal", ca.Function("e", [x, p], [x - ca.vertcat(p, 0)]))
+    one = Phase("one", f, intervals=6, duration=FreeDuration(0.3, 1.7, 1.0), cost=cost(4.0),
+                start_constraints=[start])  # fmt: skip
+    two = Phase("two", f, intervals=6, duration=FreeDuration(0.3, 1.7, 1.0), cost=cost(1.0),
+                end_constraints=[end])  # fmt: skip
+    target = Parameter("target", lower=0.5, upper=2.0, guess=1.5)
+    problem = Problem([one, two], [Continuity(one, two)], [target], total_duration=2.0)
+    return transcribe(problem)
+
+
+def test_fixed_blocks_are_released_and_the_bounds_restored(monkeypatch):
+    nlp = _two_phase_nlp()
+    lbx, ubx = nlp.lbx.copy(), nlp.ubx.copy()
+    k = nlp.parameter_block("target").indices
+    d = [nlp.duration_block(name).indices[0] for name in ("one", "two")]
+    seen = []
+    real = ocp_staged.solve
+
+    def spy(nlp_, *args, **kwargs):
+        seen.append((nlp_.lbx[k].item(), nlp_.ubx[k].item(), nlp_.lbx[d].copy(), nlp_.ubx[d]))
+        return real(nlp_, *args, **kwargs)
+
+    monkeypatch.setattr(ocp_staged, "solve", spy)
+    stages: list[dict] = []
+    sol = ocp_staged.staged_solve(nlp, OPTS, fix_parameters=("target",), stages=stages)
+    names = [st["stage"] for st in stages]
+    assert names[:2] == ["fixed durations and target", "target released"]
+    assert names[-1] == "switch time result" and "switch time step" in names
+    # first stage: target and durations fixed at the guess; then target free, durations fixed
+    assert seen[0][0] == seen[0][1] == 1.5
+    assert np.array_equal(seen[0][2], seen[0][3])
+    assert seen[1][:2] == (0.5, 2.0) and np.array_equal(seen[1][2], seen[1][3])
+    assert sol.success
+    assert 0.5 - 1e-8 <= sol.parameters["target"][0] < 1.4  # released: moved off its guess
+    assert sol.iterations == sum(st["iterations"] for st in stages[:-1])
+    # the heavier first phase gets the shorter time: the search moved t_s from 1 s down
+    assert sol.durations["one"] < 0.95
+    assert np.array_equal(nlp.lbx, lbx) and np.array_equal(nlp.ubx, ubx)
+
+
+def test_bounds_are_restored_when_a_stage_raises(monkeypatch):
+    nlp = _two_phase_nlp()
+    lbx, ubx = nlp.lbx.copy(), nlp.ubx.copy()
+    calls = []
+
+    def failing(nlp_, *args, **kwargs):
+        calls.append(nlp_.lbx.copy())
+        raise RuntimeError("solver broke")
+
+    monkeypatch.setattr(ocp_staged, "solve", failing)
+    with pytest.raises(RuntimeError, match="solver broke"):
+        ocp_staged.staged_solve(nlp, OPTS, fix_parameters=("target",))
+    assert len(calls) == 1 and not np.array_equal(calls[0], lbx)  # fixed while solving
+    assert np.array_equal(nlp.lbx, lbx) and np.array_equal(nlp.ubx, ubx)
+
+
+def test_fixed_context_and_named_blocks():
+    nlp = _two_phase_nlp()
+    target = nlp.parameter_block("target")
+    before = nlp.bounds_of(target)
+    with nlp.fixed({target: 1.2}):
+        assert nlp.bounds_of(target) == (np.array([1.2]), np.array([1.2]))
+    assert np.array_equal(nlp.bounds_of(target)[0], before[0])
+    assert np.array_equal(nlp.bounds_of(target)[1], before[1])
+    assert [b.owner for b in ocp_staged.switch_blocks(nlp)] == ["one", "two"]
+    with pytest.raises(Exception, match="no variable block"):
+        nlp.parameter_block("stiffness")
+
+
+def test_stage_solver_options_retry_only_for_the_adaptive_strategy():
+    adaptive = SolverOptions(mu_strategy="adaptive", max_iter=2000)
+    settings = ocp_staged.StagedSettings(attempt_iterations=50)
+    first, retry = ocp_staged.stage_solver_options(adaptive, settings)
+    assert first.max_iter == 50 and retry.mu_strategy == "monotone"
+    assert retry.alpha_for_y == settings.retry_alpha_for_y and retry.max_iter == 2000
+    assert ocp_staged.stage_solver_options(OPTS) == (OPTS, None)
