@@ -26,7 +26,14 @@ from biped_opt.ocp.solution import (
     TimeOutOfRangeError,
     Timings,
 )
-from biped_opt.ocp.solver import Hessian, SolverOptions, guess_from_solution, solve
+from biped_opt.ocp.solver import (
+    Hessian,
+    SolverOptions,
+    clear_solver_cache,
+    guess_from_solution,
+    solve,
+    solver_setup,
+)
 from biped_opt.ocp.transcription import NLP, Block, ConstraintBlock, VariableBlock, transcribe
 
 __all__ = [
@@ -57,7 +64,9 @@ __all__ = [
     "Timings",
     "Transition",
     "VariableBlock",
+    "clear_solver_cache",
     "guess_from_solution",
     "solve",
+    "solver_setup",
     "transcribe",
 ]

@@ -174,6 +174,9 @@ class _IterationCallback(ca.Callback):
         return [0]
 
 
+# One callback per problem size for the whole process.  Deliberately never cleared: a
+# casadi.Callback must outlive every nlpsol made with it (a solver cached anywhere, in any
+# thread, would call a freed object), and there are only a few sizes.
 _CALLBACKS: dict[tuple[int, int, int], _IterationCallback] = {}
 _LOCK = threading.Lock()
 

@@ -13,7 +13,7 @@ The NLP seen by the solver has ``p = [c; D]`` and the row-scaled constraints ``D
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -112,6 +112,50 @@ def _sum_into(assemble, values: list[ca.MX]) -> ca.MX:
     return ca.mtimes(assemble, stacked)
 
 
+@dataclass
+class _Parts:
+    """The per-element pieces of the NLP functions, in element order: values of g and f (the
+    differentiable ones and those for evaluation), and the Jacobian, gradient and Hessian
+    values with their global rows and columns."""
+
+    g: list = field(default_factory=list)
+    f: list = field(default_factory=list)
+    g_eval: list = field(default_factory=list)
+    j_vals: list = field(default_factory=list)
+    j_rows: list = field(default_factory=list)
+    j_cols: list = field(default_factory=list)
+    grad_vals: list = field(default_factory=list)
+    gr_cols: list = field(default_factory=list)
+    h_vals: list = field(default_factory=list)
+    h_rows: list = field(default_factory=list)
+    h_cols: list = field(default_factory=list)
+
+
+def _add_element(parts: _Parts, de: ElementDerivatives, x, c, sigma, lam_scaled, use) -> None:
+    """Map the element's functions over its instances and note where their values go."""
+    el, n = de.element, de.element.instances
+    a, b = _gather(x, el.w_index), _gather(c, el.c_index)
+    gv, fv = de.value.map(n, "serial")(a, b)  # differentiable: nlpsol derives nlp_grad
+    parts.g.append(ca.vec(gv))
+    parts.f.append(ca.sum2(fv))
+    parts.g_eval.append(ca.vec(use(de.value).map(n, "serial")(a, b)[0]))
+    if de.jac_sp.nnz():
+        parts.j_vals.append(use(de.jac).map(n, "serial")(a, b))
+        r, k = de.jac_sp.get_triplet()
+        parts.j_rows.append(el.rows[:, r].reshape(-1))
+        parts.j_cols.append(el.w_index[:, k].reshape(-1))
+    if de.has_cost:
+        parts.grad_vals.append(use(de.grad).map(n, "serial")(a, b))
+        parts.gr_cols.append(el.w_index.reshape(-1))
+    if de.hess_sp.nnz():
+        lam_e = _gather(lam_scaled, el.rows)
+        parts.h_vals.append(use(de.hess).map(n, "serial")(a, b, sigma, lam_e))
+        r, k = de.hess_sp.get_triplet()
+        gi, gj = el.w_index[:, r].reshape(-1), el.w_index[:, k].reshape(-1)
+        parts.h_rows.append(np.minimum(gi, gj))
+        parts.h_cols.append(np.maximum(gi, gj))
+
+
 def nlp_functions(
     derivs: list[ElementDerivatives],
     order: np.ndarray,
@@ -132,49 +176,26 @@ def nlp_functions(
     c, d = p[:n_c], p[n_c:]
     sigma = ca.MX.sym("lam_f")
     lam = ca.MX.sym("lam_g", n_g)
-    g_parts, f_parts, j_vals, grad_vals, h_vals = [], [], [], [], []
-    j_rows, j_cols, gr_cols, h_rows, h_cols = [], [], [], [], []
+    parts = _Parts()
     lam_scaled = lam * d
-    g_eval = []
     for de in derivs:
-        el, n = de.element, de.element.instances
-        a, b = _gather(x, el.w_index), _gather(c, el.c_index)
-        gv, fv = de.value.map(n, "serial")(a, b)  # differentiable: nlpsol derives nlp_grad
-        g_parts.append(ca.vec(gv))
-        f_parts.append(ca.sum2(fv))
-        g_eval.append(ca.vec(use(de.value).map(n, "serial")(a, b)[0]))
-        if de.jac_sp.nnz():
-            j_vals.append(use(de.jac).map(n, "serial")(a, b))
-            r, k = de.jac_sp.get_triplet()
-            j_rows.append(el.rows[:, r].reshape(-1))
-            j_cols.append(el.w_index[:, k].reshape(-1))
-        if de.has_cost:
-            grad_vals.append(use(de.grad).map(n, "serial")(a, b))
-            gr_cols.append(el.w_index.reshape(-1))
-        if de.hess_sp.nnz():
-            lam_e = _gather(lam_scaled, el.rows)
-            h_vals.append(use(de.hess).map(n, "serial")(a, b, sigma, lam_e))
-            r, k = de.hess_sp.get_triplet()
-            gi, gj = el.w_index[:, r].reshape(-1), el.w_index[:, k].reshape(-1)
-            h_rows.append(np.minimum(gi, gj))
-            h_cols.append(np.maximum(gi, gj))
-    g = ca.vertcat(*g_parts)[order.tolist()] if g_parts else ca.MX(0, 1)
-    f = ca.densify(ca.sum1(ca.vertcat(*f_parts))) if f_parts else ca.MX.zeros(1)
+        _add_element(parts, de, x, c, sigma, lam_scaled, use)
+    g = ca.vertcat(*parts.g)[order.tolist()] if parts.g else ca.MX(0, 1)
+    f = ca.densify(ca.sum1(ca.vertcat(*parts.f))) if parts.f else ca.MX.zeros(1)
     g_scaled = g * d
-    g_fast = ca.vertcat(*g_eval)[order.tolist()] * d if g_eval else g_scaled
-
-    j_sp, j_asm = _scatter(_cat(j_rows), _cat(j_cols), (n_g, n_w))
-    jac_nz = _sum_into(j_asm, j_vals) if j_asm is not None else ca.MX(0, 1)
+    g_fast = ca.vertcat(*parts.g_eval)[order.tolist()] * d if parts.g_eval else g_scaled
+    j_sp, j_asm = _scatter(_cat(parts.j_rows), _cat(parts.j_cols), (n_g, n_w))
+    jac_nz = _sum_into(j_asm, parts.j_vals) if j_asm is not None else ca.MX(0, 1)
     jac_nz = jac_nz * d[list(j_sp.row())] if j_sp.nnz() else jac_nz
     jac = ca.MX(j_sp, jac_nz) if j_sp.nnz() else ca.MX(n_g, n_w)
-    gcols = _cat(gr_cols)
+    gcols = _cat(parts.gr_cols)
     _, gr_asm = _scatter(gcols, np.zeros_like(gcols), (n_w, 1))
     grad = ca.MX.zeros(n_w, 1)
     if gr_asm is not None:
         gsp = ca.Sparsity.triplet(n_w, 1, gcols.tolist(), [0] * gcols.size)
-        grad = ca.densify(ca.MX(gsp, _sum_into(gr_asm, grad_vals)))
-    h_sp, h_asm = _scatter(_cat(h_rows), _cat(h_cols), (n_w, n_w))
-    hess = ca.MX(h_sp, _sum_into(h_asm, h_vals)) if h_asm is not None else ca.MX(n_w, n_w)
+        grad = ca.densify(ca.MX(gsp, _sum_into(gr_asm, parts.grad_vals)))
+    h_sp, h_asm = _scatter(_cat(parts.h_rows), _cat(parts.h_cols), (n_w, n_w))
+    hess = ca.MX(h_sp, _sum_into(h_asm, parts.h_vals)) if h_asm is not None else ca.MX(n_w, n_w)
     return NlpFunctions(
         x=x,
         p=p,
