@@ -1,36 +1,82 @@
-"""biped_opt: optimal gait synthesis for legged robots with rigid or series-elastic actuation."""
+"""biped_opt: optimal gait synthesis for legged robots with rigid or series-elastic actuation.
 
-import os as _os
+The names a script needs are importable from here::
 
-# One BLAS / OpenMP thread unless the user chose otherwise (set before casadi loads its bundled
-# OpenBLAS and libgomp).  Measured on the rigid walk (24, 8), 2 cores: with the default threads
-# IPOPT's first stage used 4.2 s of CPU for 3.5 s wall, 2.7 s of it system time spent by idle
-# threads spinning; with one thread 3.2 s CPU for 3.3 s wall, which leaves the second core to a
-# second sweep worker.
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-    _os.environ.setdefault(_var, "1")
+    from biped_opt import GaitOptions, GaitResult, build_gait, load_robot, solve, write_html
 
-from biped_opt.errors import BipedOptError  # noqa: E402
-from biped_opt.model import (  # noqa: E402
-    ActuatorSpec,
-    Foot,
-    FootSpec,
-    LoopClosure,
-    Robot,
-    Symmetry,
-    load_robot,
-)
+``load_robot`` (:mod:`biped_opt.model`), ``build_gait`` and ``GaitOptions``
+(:mod:`biped_opt.gaits.builder`), ``solve`` (:mod:`biped_opt.gaits.solve`: solve a built gait
+problem, then verify it), ``GaitResult`` (:mod:`biped_opt.results`), ``run_study``
+(:mod:`biped_opt.study`), ``write_html`` (:mod:`biped_opt.viz`), the vocabulary ``Gait`` and
+``Actuation`` (:mod:`biped_opt.vocabulary`), ``BipedOptError`` (the base of every error the
+package raises) and ``__version__``.  The model types ``Robot``, ``FootSpec``, ``Foot``,
+``ActuatorSpec``, ``LoopClosure`` and ``Symmetry`` are importable from here too.
+
+Importing ``biped_opt`` loads neither Pinocchio, CasADi, Meshcat, matplotlib nor Dask: every
+name but ``Gait``, ``Actuation``, ``BipedOptError`` and ``__version__`` is resolved on first
+use by the module-level ``__getattr__`` below (so that ``import biped_opt`` stays fast and a
+program can set up its environment, e.g. BLAS threads, before CasADi loads).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from biped_opt.errors import BipedOptError
+from biped_opt.vocabulary import Actuation, Gait
 
 __version__ = "0.1.0"
 
+_LAZY: dict[str, str] = {
+    "load_robot": "biped_opt.model",
+    "build_gait": "biped_opt.gaits.builder",
+    "GaitOptions": "biped_opt.gaits.builder",
+    "solve": "biped_opt.gaits.solve",
+    "GaitResult": "biped_opt.results",
+    "run_study": "biped_opt.study",
+    "write_html": "biped_opt.viz",
+    "ActuatorSpec": "biped_opt.model",
+    "Foot": "biped_opt.model",
+    "FootSpec": "biped_opt.model",
+    "LoopClosure": "biped_opt.model",
+    "Robot": "biped_opt.model",
+    "Symmetry": "biped_opt.model",
+}
+"""Name -> module it is taken from on first use."""
+
 __all__ = [
-    "ActuatorSpec",
+    "Actuation",
     "BipedOptError",
-    "Foot",
-    "FootSpec",
-    "LoopClosure",
-    "Robot",
-    "Symmetry",
+    "Gait",
+    "GaitOptions",
+    "GaitResult",
     "__version__",
+    "build_gait",
     "load_robot",
+    "run_study",
+    "solve",
+    "write_html",
 ]
+
+if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
+    from biped_opt.gaits.builder import GaitOptions, build_gait
+    from biped_opt.gaits.solve import solve
+    from biped_opt.model import load_robot
+    from biped_opt.results import GaitResult
+    from biped_opt.study import run_study
+    from biped_opt.viz import write_html
+
+
+def __getattr__(name: str) -> Any:
+    """Import the module of a lazy name on first use and cache the name here."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'biped_opt' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
