@@ -1,12 +1,24 @@
-"""Command-line options shared by the commands that solve gaits (solve, study, bench)."""
+"""Command-line options shared by the commands: the mesh and modelling choices of the commands
+that solve gaits (solve, study, bench) and the robot options of every command.
+
+The robot option strings become :func:`biped_opt.load_robot` keywords in
+:mod:`biped_opt.commands.robot_options`; this module holds their argparse part.
+"""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+from typing import Any
 
-from biped_opt.dynamics import RotorInertia
+from biped_opt.commands.robot_options import FOOT_SYNTAX, PAIR_SYNTAX, robot_arguments
+from biped_opt.errors import RobotDescriptionError
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import DEFAULT_SOLVER
+from biped_opt.model.loader import load_robot
+from biped_opt.model.robot import Robot
+from biped_opt.result_robot import load_result_robot
+from biped_opt.vocabulary import Backend, RotorInertia
 
 DEGREES = (1, 2, 3, 4, 5)
 """Collocation degrees accepted on the command line: those the transcription is tested with
@@ -42,8 +54,8 @@ def add_discretisation_arguments(
     if backend:
         parser.add_argument(
             "--backend",
-            choices=("auto", "pinocchio", "builtin"),
-            default="auto",
+            choices=[b.value for b in Backend],
+            default=Backend.AUTO.value,
             help="symbolic dynamics: pinocchio.casadi when installed (auto), or the built-in port",
         )
 
@@ -97,6 +109,12 @@ ROBOT_HELP = (
     "name (default: softlegs)"
 )
 JOINT_VALUE = "VALUE|JOINT=VALUE"
+ACTUATOR_OPTIONS = (
+    ("--motor-inertia", "motor inertia reflected to the joint [kg m^2]"),
+    ("--motor-damping", "viscous motor damping [N m s/rad]"),
+    ("--torque-limit", "symmetric torque limit [N m]"),
+)
+"""The actuator options: flag and what its value is."""
 
 
 def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = False) -> None:
@@ -107,8 +125,6 @@ def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = Fals
     every actuator, and/or ``JOINT=VALUE`` repeated).  ``positional`` also accepts the robot as
     an optional positional ROBOT (``biped-opt describe softlegs``), the same as ``--robot``.
     """
-    from biped_opt.model.cli_options import FOOT_SYNTAX, PAIR_SYNTAX
-
     group = parser.add_argument_group(
         "robot",
         "the same on every command; actuator values: options > --srdf > URDF "
@@ -148,11 +164,7 @@ def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = Fals
         help="SRDF with <rotor_params> (read by pinocchio.loadRotorParameters): motor inertia "
         "= rotor inertia x gear ratio^2 [kg m^2]",
     )
-    for flag, what in (
-        ("--motor-inertia", "motor inertia reflected to the joint [kg m^2]"),
-        ("--motor-damping", "viscous motor damping [N m s/rad]"),
-        ("--torque-limit", "symmetric torque limit [N m]"),
-    ):
+    for flag, what in ACTUATOR_OPTIONS:
         group.add_argument(
             flag,
             action="append",
@@ -164,8 +176,6 @@ def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = Fals
 
 def robot_name(args: argparse.Namespace) -> str:
     """The robot of :func:`add_robot_arguments`' options (``--robot`` or the positional)."""
-    from biped_opt.errors import RobotDescriptionError
-
     flag, pos = getattr(args, "robot", None), getattr(args, "robot_positional", None)
     if flag is not None and pos is not None and flag != pos:
         raise RobotDescriptionError(
@@ -174,33 +184,30 @@ def robot_name(args: argparse.Namespace) -> str:
     return flag or pos or "softlegs"
 
 
-def robot_options(args: argparse.Namespace) -> dict:
+def _absolute(text: str | None) -> str | None:
+    """An existing file's absolute path; anything else unchanged."""
+    return str(Path(text).expanduser().resolve()) if text and Path(text).is_file() else text
+
+
+def robot_options(args: argparse.Namespace) -> dict[str, Any]:
     """The robot options as JSON-able strings (``result.json``'s ``robot_args``).
 
     File paths (robot, SRDF) are made absolute so that the robot loads from any directory."""
-    from pathlib import Path
-
-    def absolute(text: str | None) -> str | None:
-        return str(Path(text).expanduser().resolve()) if text and Path(text).is_file() else text
-
     return {
-        "robot": absolute(robot_name(args)),
+        "robot": _absolute(robot_name(args)),
         "foot": getattr(args, "foot", None),
         "pair": getattr(args, "pair", None),
         "sagittal": getattr(args, "sagittal", None),
-        "srdf": absolute(getattr(args, "srdf", None)),
+        "srdf": _absolute(getattr(args, "srdf", None)),
         "motor_inertia": getattr(args, "motor_inertia", None),
         "motor_damping": getattr(args, "motor_damping", None),
         "torque_limit": getattr(args, "torque_limit", None),
     }
 
 
-def load_robot_from_options(options: dict):
+def load_robot_from_options(options: dict[str, Any]) -> Robot:
     """Load the robot described by :func:`robot_options` (also reads older ``robot_args``
     without the actuator keys)."""
-    from biped_opt.model.cli_options import robot_arguments
-    from biped_opt.model.loader import load_robot
-
     kwargs = robot_arguments(
         options.get("foot"),
         options.get("pair"),
@@ -213,18 +220,16 @@ def load_robot_from_options(options: dict):
     return load_robot(options.get("robot") or "softlegs", **kwargs)
 
 
-def load_robot_from_args(args: argparse.Namespace):
+def load_robot_from_args(args: argparse.Namespace) -> Robot:
     """Load the robot named by the options of :func:`add_robot_arguments`."""
     return load_robot_from_options(robot_options(args))
 
 
-def robot_for_result(args: argparse.Namespace, meta: dict, folder=None):
+def robot_for_result(args: argparse.Namespace, meta: dict, folder=None) -> Robot:
     """The robot of a saved result: the command's robot options when ``--robot`` (or the
     positional ROBOT) is given, else the robot the result records
     (:func:`biped_opt.result_robot.load_result_robot`).  For commands that read results
     (``play``): they add :func:`add_robot_arguments` and call this."""
     if getattr(args, "robot", None) or getattr(args, "robot_positional", None):
         return load_robot_from_args(args)
-    from biped_opt.result_robot import load_result_robot
-
     return load_result_robot(meta, "." if folder is None else folder)

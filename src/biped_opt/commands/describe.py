@@ -24,6 +24,7 @@ import pinocchio as pin
 from biped_opt.commands._options import add_robot_arguments, load_robot_from_args
 from biped_opt.model.actuators import QUANTITIES, zero_inertia_warning
 from biped_opt.model.robot import Robot
+from biped_opt.vocabulary import FootKind
 
 NAME = "describe"
 HELP = "print the bodies, joints, actuators, contacts, loops and symmetry of a robot"
@@ -50,6 +51,19 @@ def _fmt(x: float) -> str:
 
 def describe_robot(robot: Robot) -> str:
     """A human-readable multi-line description of ``robot``."""
+    sections = (
+        _bodies(robot),
+        _joints(robot),
+        _actuators(robot),
+        _contacts(robot),
+        _loops(robot),
+        _symmetry(robot),
+        ["reference configuration q:", "  " + np.array2string(robot.q_reference(), precision=4)],
+    )
+    return "\n\n".join("\n".join(lines) for lines in sections)
+
+
+def _bodies(robot: Robot) -> list[str]:
     m = robot.model
     lines = [
         f"robot {robot.name!r} ({robot.source}: {robot.urdf_path})",
@@ -68,7 +82,12 @@ def describe_robot(robot: Robot) -> str:
             f"  {m.names[jid]:<22} {inertia.mass:7.4f}  com {com}  links {', '.join(links)}"
         )
     lines.append(f"  total mass {robot.mass:.4f} kg")
-    lines += ["", "joints (q index, type, limits [rad or m], velocity limit):"]
+    return lines
+
+
+def _joints(robot: Robot) -> list[str]:
+    m = robot.model
+    lines = ["joints (q index, type, limits [rad or m], velocity limit):"]
     act = set(robot.actuated_joints)
     for jid in range(1, m.njoints):
         j = m.joints[jid]
@@ -84,10 +103,13 @@ def describe_robot(robot: Robot) -> str:
             f"  locked by the sagittal reduction ({len(robot.locked_joints)}): "
             + ", ".join(robot.locked_joints)
         )
-    lines += [
-        "",
+    return lines
+
+
+def _actuators(robot: Robot) -> list[str]:
+    lines = [
         "actuators (torque limit [N m], motor inertia reflected to the joint [kg m^2], "
-        "damping [N m s/rad]; source of each):",
+        "damping [N m s/rad]; source of each):"
     ]
     for a in robot.actuators:
         lines.append(
@@ -104,13 +126,21 @@ def describe_robot(robot: Robot) -> str:
             )
     if not robot.actuators:
         lines.append("  none")
-    lines += ["", "contacts:"]
+    return lines
+
+
+def _contacts(robot: Robot) -> list[str]:
+    lines = ["contacts:"]
     for f in robot.feet:
-        extra = f", heel {f.heel}, toe {f.toe}" if f.kind == "flat" else ""
+        extra = f", heel {f.heel}, toe {f.toe}" if f.kind == FootKind.FLAT else ""
         lines.append(f"  {f.name:<6} {f.kind:<5} frame {f.frame}{extra}")
     if not robot.feet:
         lines.append("  none found (name them with --foot left=FRAME --foot right=FRAME)")
-    lines += ["", "loop closures (planar position of frame_b = frame_a):"]
+    return lines
+
+
+def _loops(robot: Robot) -> list[str]:
+    lines = ["loop closures (planar position of frame_b = frame_a):"]
     for loop in robot.loops:
         lines.append(
             f"  {loop.name}: {loop.frame_a} on {loop.parent_link} = {loop.frame_b} on "
@@ -118,7 +148,11 @@ def describe_robot(robot: Robot) -> str:
         )
     if not robot.loops:
         lines.append("  none")
-    lines += ["", "symmetry (left <-> right):"]
+    return lines
+
+
+def _symmetry(robot: Robot) -> list[str]:
+    lines = ["symmetry (left <-> right):"]
     sym = robot.symmetry
     for (a, b), s in zip(sym.joint_pairs, sym.signs, strict=True):
         lines.append(f"  {a} <-> {b}" + ("  (sign -1)" if s < 0 else ""))
@@ -126,6 +160,4 @@ def describe_robot(robot: Robot) -> str:
         lines.append(f"  mid-plane (map to themselves): {', '.join(sym.central_joints)}")
     if not sym.joint_pairs:
         lines.append("  no pairs (give them with --pair A:B)")
-    q = robot.q_reference()
-    lines += ["", "reference configuration q:", "  " + np.array2string(q, precision=4)]
-    return "\n".join(lines)
+    return lines

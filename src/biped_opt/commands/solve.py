@@ -37,6 +37,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from biped_opt.commands._options import (
@@ -54,7 +55,12 @@ from biped_opt.gaits.refine import solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
 from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.model.actuators import require_motor_inertia, zero_inertia_warning
+from biped_opt.model.robot import Robot
 from biped_opt.ocp.progress import ProgressPrinter, reporting
+from biped_opt.result_io import check_output_folder, save_or_rescue
+from biped_opt.result_robot import check_warm_start
+from biped_opt.results import GaitResult
+from biped_opt.vocabulary import Actuation, Gait
 
 NAME = "solve"
 HELP = "optimise a walking or running gait (writes result.json and result.npz)"
@@ -63,8 +69,10 @@ HELP = "optimise a walking or running gait (writes result.json and result.npz)"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``biped-opt solve``."""
     add_robot_arguments(parser)
-    parser.add_argument("--gait", choices=("walk", "run"), default="walk")
-    parser.add_argument("--actuation", choices=("rigid", "soft"), default="soft")
+    parser.add_argument("--gait", choices=[g.value for g in Gait], default=Gait.WALK.value)
+    parser.add_argument(
+        "--actuation", choices=[a.value for a in Actuation], default=Actuation.SOFT.value
+    )
     parser.add_argument("--speed", type=float, default=0.4, help="forward speed [m/s]")
     parser.add_argument(
         "--clearance", type=float, default=0.01, help="swing-foot clearance f_h [m]"
@@ -100,27 +108,15 @@ def default_out(args: argparse.Namespace) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Solve, save, print a summary and the verdict; the exit status is the verdict's."""
-    from dataclasses import replace
-
-    from biped_opt.result_io import check_output_folder, save_or_rescue
-    from biped_opt.result_robot import check_warm_start
-    from biped_opt.results import GaitResult
-
     robot = load_robot_from_args(args)
-    if args.actuation == "soft":
+    if args.actuation == Actuation.SOFT:
         require_motor_inertia(robot)
     out = check_output_folder(args.out or default_out(args))
-    options = GaitOptions(
-        intervals=intervals_from_args(args),
-        degree=args.degree,
-        backend=args.backend,
-        **model_options_from_args(args),
-    )
+    options = _gait_options(args)
     warm = GaitResult.load(args.warm_start) if args.warm_start else None
     if warm is not None:
         # the robot must match; the actuation may differ (lift_across_actuations)
         check_warm_start(warm.meta, robot, str(args.warm_start))
-    request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
     if zero_inertia_warning(robot):  # once the inputs are known to be valid
         print(zero_inertia_warning(robot), file=sys.stderr)
     if not args.quiet:
@@ -130,14 +126,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
-    solver = replace(DEFAULT_SOLVER, max_iter=args.max_iter)
-    with reporting(None if args.quiet else ProgressPrinter()):
-        if not args.refine or args.no_verify:
-            result = solve_gait(
-                robot, request, options, solver, warm_start=warm, verify=not args.no_verify
-            )
-        else:
-            result = solve_resolved(robot, request, options, solver, warm_start=warm)
+    result = _solve(robot, options, warm, args)
     result.meta["robot_args"] = robot_options(args)
     save_or_rescue(result.save, out)
     _print_summary(result.meta)
@@ -145,6 +134,30 @@ def run(args: argparse.Namespace) -> int:
     line, code = gait_verdict(result.meta)
     print(line)
     return code
+
+
+def _gait_options(args: argparse.Namespace) -> GaitOptions:
+    return GaitOptions(
+        intervals=intervals_from_args(args),
+        degree=args.degree,
+        backend=args.backend,
+        **model_options_from_args(args),
+    )
+
+
+def _solve(
+    robot: Robot, options: GaitOptions, warm: GaitResult | None, args: argparse.Namespace
+) -> GaitResult:
+    """One solve on the given mesh (verified unless --no-verify), or with --refine the solve on
+    the refined mesh; progress lines unless --quiet."""
+    request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
+    solver = replace(DEFAULT_SOLVER, max_iter=args.max_iter)
+    with reporting(None if args.quiet else ProgressPrinter()):
+        if not args.refine or args.no_verify:
+            return solve_gait(
+                robot, request, options, solver, warm_start=warm, verify=not args.no_verify
+            )
+        return solve_resolved(robot, request, options, solver, warm_start=warm)
 
 
 def _print_summary(m: dict) -> None:
