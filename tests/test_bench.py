@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from biped_opt.bench import BenchConfig, format_table, run_benchmark
+from biped_opt.commands.benchmark import BenchConfig, format_table, process_walls, run_benchmark
 from biped_opt.gaits.builder import GaitOptions
 
 KEYS = (
@@ -57,8 +57,6 @@ def test_schema_and_consistency(report):
 
 def test_process_walls_of_the_solve_command(tmp_path):
     """A fresh `biped-opt solve` process, cold and warm cache (small mesh)."""
-    from biped_opt.bench import process_walls
-
     cfg = BenchConfig(options=GaitOptions(intervals=(6, 3)))
     walls = process_walls("walk", "rigid", "default", cfg)
     assert walls["process_exit_codes"] == [0, 0]

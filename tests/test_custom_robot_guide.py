@@ -1,4 +1,5 @@
-"""docs/custom_robot.md: its commands run as written, from an empty directory."""
+"""docs/custom_robot.md: its commands run as written, from an empty directory (the README's
+Python example: tests/test_readme_example.py)."""
 
 from __future__ import annotations
 
@@ -66,17 +67,3 @@ def test_guide_commands_run_from_any_directory(tmp_path):
     # step 5: a standalone page
     page = (tmp_path / "soft.html").read_text()
     assert page.lstrip().lower().startswith("<!doctype html") or "<html" in page[:500].lower()
-
-
-@pytest.mark.slow
-def test_readme_python_example_runs_from_any_directory(tmp_path):
-    readme = GUIDE.parents[1] / "README.md"
-    section = readme.read_text(encoding="utf-8").split("## Python API", 1)[1]
-    code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
-    run = subprocess.run(
-        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=900
-    )
-    assert run.returncode == 0, run.stderr[-3000:]
-    status, effort, mechanical = run.stdout.splitlines()[0].split()
-    assert status == "optimal" and float(effort) > 0 and float(mechanical) > 0
-    assert (tmp_path / "my_walk.html").is_file() and (tmp_path / "out" / "my_walk").is_dir()

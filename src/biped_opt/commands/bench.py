@@ -5,7 +5,8 @@ default engine and with the reference engine (whole-NLP derivatives on the expan
 the same run, and reports per point: IPOPT time (rigid seed included), iterations, seconds per
 iteration, the function-evaluation share, IPOPT's own time, the solve warm-started from
 0.38 m/s, the wall time of `biped-opt solve` in a fresh process with a warm and an empty cache,
-the re-simulation drift, and the ratio reference / default of each time (see biped_opt.bench).
+the re-simulation drift, and the ratio reference / default of each time
+(biped_opt.commands.benchmark).
 
 --quick: one repeat, the reference without process and warm-start figures, no variants.
 
@@ -27,6 +28,14 @@ from biped_opt.commands._options import (
     intervals_from_args,
     robot_name,
 )
+from biped_opt.commands.benchmark import (
+    STANDARD_POINTS,
+    BenchConfig,
+    format_table,
+    run_benchmark,
+)
+from biped_opt.errors import ProblemDefinitionError
+from biped_opt.gaits.builder import GaitOptions
 
 NAME = "bench"
 HELP = "benchmark the solver engine on the standard points (default vs reference) and write JSON"
@@ -53,10 +62,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark, print the tables, write the JSON; exit 0."""
-    from biped_opt.bench import STANDARD_POINTS, BenchConfig, format_table, run_benchmark
-    from biped_opt.errors import ProblemDefinitionError
-    from biped_opt.gaits.builder import GaitOptions
-
     _refuse_robot_options(args)
     points = STANDARD_POINTS
     if args.points:
@@ -88,8 +93,6 @@ def run(args: argparse.Namespace) -> int:
 def _refuse_robot_options(args: argparse.Namespace) -> None:
     """The benchmark loads ``--robot`` as its files describe it: other robot options are
     refused rather than ignored."""
-    from biped_opt.errors import ProblemDefinitionError
-
     given = [
         "--" + name.replace("_", "-")
         for name in ("foot", "pair", "srdf", "motor_inertia", "motor_damping", "torque_limit")

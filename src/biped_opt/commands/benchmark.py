@@ -1,4 +1,10 @@
-"""Performance benchmark of the solver engine on the four standard points.
+"""Performance benchmark of the solver engine on the four standard points (``biped-opt bench``).
+
+It uses the public API only: :func:`biped_opt.gaits.solve.solve_gait`,
+:class:`biped_opt.ocp.SolverOptions`, :func:`biped_opt.ocp.solver.clear_solver_cache` (each
+variant starts without cached solvers) and, for the fresh-process figures, the environment
+variable ``$BIPED_OPT_ENGINE`` (:data:`biped_opt.ocp.solver.ENGINE_ENV`) that selects the engine
+of a ``biped-opt solve`` subprocess.
 
 Each point (walk / run, rigid / soft, v = 0.4 m/s, f_h = 0.01 m) is solved with
 :func:`biped_opt.gaits.solve.solve_gait` from its default guess (a soft gait seeded by the
@@ -36,17 +42,20 @@ from pathlib import Path
 from typing import Any
 
 import casadi as ca
+import pinocchio
 
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
+from biped_opt.model import Robot, load_robot
 from biped_opt.ocp import Solution, SolverOptions
 from biped_opt.ocp.solver import ENGINE_ENV, clear_solver_cache
+from biped_opt.vocabulary import Actuation, Gait
 
 STANDARD_POINTS: tuple[tuple[str, str], ...] = (
-    ("walk", "rigid"),
-    ("walk", "soft"),
-    ("run", "rigid"),
-    ("run", "soft"),
+    (Gait.WALK, Actuation.RIGID),
+    (Gait.WALK, Actuation.SOFT),
+    (Gait.RUN, Actuation.RIGID),
+    (Gait.RUN, Actuation.SOFT),
 )
 """(gait, actuation) of the four standard points (v = 0.4 m/s, f_h = 0.01 m)."""
 
@@ -105,8 +114,6 @@ class BenchConfig:
 
 def machine_info() -> dict[str, Any]:
     """Cores, platform, load and the versions of Python, casadi and pinocchio."""
-    import pinocchio
-
     return {
         "cores": os.cpu_count(),
         "platform": platform.platform(),
@@ -141,7 +148,9 @@ def _figures(sol: Solution, meta: dict) -> dict[str, Any]:
     }
 
 
-def bench_variant(robot, gait: str, actuation: str, sopts: SolverOptions, cfg) -> dict:
+def bench_variant(
+    robot: Robot, gait: str, actuation: str, sopts: SolverOptions, cfg: BenchConfig
+) -> dict:
     """Repeated solves of one point with one variant; median figures."""
     request = GaitRequest(gait, actuation, cfg.speed, cfg.clearance)
     runs, drift = [], None
@@ -168,7 +177,9 @@ def bench_variant(robot, gait: str, actuation: str, sopts: SolverOptions, cfg) -
     return out
 
 
-def warm_solve(robot, gait: str, actuation: str, sopts: SolverOptions, cfg) -> dict:
+def warm_solve(
+    robot: Robot, gait: str, actuation: str, sopts: SolverOptions, cfg: BenchConfig
+) -> dict:
     """IPOPT time of the point warm-started from the solved neighbour speed."""
     req_n = GaitRequest(gait, actuation, cfg.neighbour_speed, cfg.clearance)
     neighbour = solve_gait(robot, req_n, cfg.options, sopts, verify=False)
@@ -183,7 +194,7 @@ def warm_solve(robot, gait: str, actuation: str, sopts: SolverOptions, cfg) -> d
     }
 
 
-def _solve_command(gait: str, actuation: str, cfg, out: Path) -> list[str]:
+def _solve_command(gait: str, actuation: str, cfg: BenchConfig, out: Path) -> list[str]:
     cmd = [sys.executable, "-m", "biped_opt.cli", "solve", "--robot", cfg.robot]
     cmd += ["--gait", gait, "--actuation", actuation, "--speed", str(cfg.speed)]
     cmd += ["--clearance", str(cfg.clearance), "--out", str(out)]
@@ -199,9 +210,10 @@ def _wait_for_builds(folder: Path, timeout: float = 1800.0) -> None:
         time.sleep(2.0)
 
 
-def process_walls(gait: str, actuation: str, variant: str, cfg) -> dict[str, float]:
+def process_walls(gait: str, actuation: str, variant: str, cfg: BenchConfig) -> dict[str, float]:
     """``biped-opt solve`` of the point in a fresh process: with an empty cache folder (cold),
     then, once the cache is filled (background builds finished), again (warm) [s]."""
+    # the subprocess's engine: SolverOptions.derivatives of the variant, by its environment
     engine = "expanded" if VARIANTS[variant].get("derivatives") == "expanded" else "elements"
     with tempfile.TemporaryDirectory(prefix="biped_opt_bench_") as tmp:
         env = dict(os.environ, BIPED_OPT_CACHE=tmp, **{ENGINE_ENV: engine})
@@ -222,7 +234,7 @@ def process_walls(gait: str, actuation: str, variant: str, cfg) -> dict[str, flo
 _RATIO_KEYS = ("solve_s", "s_per_iteration", "warm_solve_s", "process_wall_s")
 
 
-def bench_point(robot, gait: str, actuation: str, cfg: BenchConfig, log=print) -> dict:
+def bench_point(robot: Robot, gait: str, actuation: str, cfg: BenchConfig, log=print) -> dict:
     """All variants of one point; the default's figures at the top level, each variant under
     ``variants`` and ``ratio_vs_reference`` = reference / default per figure."""
     variants = {}
@@ -247,12 +259,14 @@ def bench_point(robot, gait: str, actuation: str, cfg: BenchConfig, log=print) -
     return point
 
 
-def run_comparisons(robot, cfg: BenchConfig, log=print) -> list[dict[str, Any]]:
+def run_comparisons(robot: Robot, cfg: BenchConfig, log=print) -> list[dict[str, Any]]:
     """The :data:`COMPARISONS` variants on the soft walk, with the default's ratio."""
     rows = []
     for name in cfg.comparisons:
         log(f"comparison {name} ...")
-        row = bench_variant(robot, "walk", "soft", variant_options(COMPARISONS[name]), cfg)
+        row = bench_variant(
+            robot, Gait.WALK, Actuation.SOFT, variant_options(COMPARISONS[name]), cfg
+        )
         rows.append({"name": name, **row})
     return rows
 
@@ -262,10 +276,8 @@ def run_benchmark(
 ) -> dict[str, Any]:
     """Run the benchmark; returns ``{"machine", "config", "points", "comparisons", "total_s"}``
     (also written to ``partial`` after each point, when given)."""
-    import biped_opt
-
     cfg = cfg or BenchConfig()
-    robot = biped_opt.load_robot(cfg.robot)
+    robot = load_robot(cfg.robot)
     t0 = time.perf_counter()
     points: list[dict] = []
     comparisons: list[dict] = []
