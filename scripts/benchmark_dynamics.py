@@ -127,6 +127,7 @@ def _eval_time_us(f: ca.Function, args: list, repeats: int, batch: int = 200) ->
 
 
 def bench(robot, backend: str, kind: str, repeats: int, rng) -> dict:
+    """Build times, sizes and evaluation times of one backend and actuation model."""
     record: dict = {
         "backend": backend,
         "actuation": kind,
@@ -135,34 +136,13 @@ def bench(robot, backend: str, kind: str, repeats: int, rng) -> dict:
         "eval_us": {},
     }
     t0 = time.perf_counter()
-    mb = Multibody(robot.model, backend=backend)
-    foot = robot.feet[0].frame
-    builders = {
-        "rnea": lambda: mb.rnea,
-        "mass_matrix": lambda: mb.crba,
-        "forward_dynamics": lambda: mb.aba,
-        "foot_jacobian": lambda: mb.frame_jacobian(foot),
-        "foot_drift": lambda: mb.frame_drift(foot),
-    }
     act = RigidActuation(robot) if kind == "rigid" else SeriesElasticActuation(robot)
-    stance = ContactSet(robot, mb, feet=robot.feet[:1])
-    double = ContactSet(robot, mb, feet=robot.feet)
-    dyn = ConstrainedDynamics(mb, act, stance)
-    imp = ImpactMap(mb, act, double)
-    builders.update(
-        {
-            "F_implicit": lambda: dyn.implicit,
-            "f_explicit": lambda: dyn.explicit,
-            "impact_implicit": lambda: imp.implicit,
-            "impact_explicit": lambda: imp.explicit,
-        }
-    )
-    fns = {}
-    for name, build in builders.items():
-        fn, ms = _timed_build(build)
-        fns[name] = fn
-        record["build_ms"][name] = ms
-        record["size"][name] = _size(fn)
+    # rigid: the motor inertia sits on the links (RotorInertia.LINK), so the multibody is built
+    # on the actuation's link model
+    mb = Multibody(getattr(act, "link_model", robot.model), backend=backend)
+    dyn = ConstrainedDynamics(mb, act, ContactSet(robot, mb, feet=robot.feet[:1]))
+    imp = ImpactMap(mb, act, ContactSet(robot, mb, feet=robot.feet))
+    fns = _build_functions(record, _builders(robot, mb, dyn, imp))
     F = fns["F_implicit"]
     ins = [ca.SX.sym(F.name_in(i), F.size1_in(i)) for i in range(F.n_in())]
     z = ca.vertcat(*ins)
@@ -198,26 +178,40 @@ def bench(robot, backend: str, kind: str, repeats: int, rng) -> dict:
     return record
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, help="write the figures as JSON to this file")
-    ap.add_argument("--repeats", type=int, default=30, help="batched calls per timing")
-    ap.add_argument("--seed", type=int, default=0)
-    opts = ap.parse_args(argv)
-    rng = np.random.default_rng(opts.seed)
-    robot, robot_name = load_benchmark_robot()
-    ok, reason = pinocchio_casadi_available()
-    backends = ["builtin"] + (["pinocchio"] if ok else [])
-    if not ok:
-        print(f"pinocchio backend skipped: {reason}", file=sys.stderr)
-    records = [bench(robot, b, k, opts.repeats, rng) for b in backends for k in ("rigid", "sea")]
+def _builders(robot, mb, dyn, imp) -> dict:
+    """The functions to build, in build order (later ones reuse cached earlier ones)."""
+    foot = robot.feet[0].frame
+    return {
+        "rnea": lambda: mb.rnea,
+        "mass_matrix": lambda: mb.crba,
+        "forward_dynamics": lambda: mb.aba,
+        "foot_jacobian": lambda: mb.frame_jacobian(foot),
+        "foot_drift": lambda: mb.frame_drift(foot),
+        "F_implicit": lambda: dyn.implicit,
+        "f_explicit": lambda: dyn.explicit,
+        "impact_implicit": lambda: imp.implicit,
+        "impact_explicit": lambda: imp.explicit,
+    }
 
+
+def _build_functions(record: dict, builders: dict) -> dict:
+    """Build each function, recording its build time [ms] and size."""
+    fns = {}
+    for name, build in builders.items():
+        fn, ms = _timed_build(build)
+        fns[name] = fn
+        record["build_ms"][name] = ms
+        record["size"][name] = _size(fn)
+    return fns
+
+
+def _print_tables(records: list[dict], robot_name: str, nq: int) -> None:
     names = list(records[0]["build_ms"])
     head = f"{'function':18s}" + "".join(
         f" | {r['backend'][:9] + '/' + r['actuation']:>15s}" for r in records
     )
     print(
-        f"robot: {robot_name} (nq = {robot.model.nq}); build [ms] / n_instructions "
+        f"robot: {robot_name} (nq = {nq}); build [ms] / n_instructions "
         "(builds are incremental: later functions reuse cached ones)"
     )
     print(head)
@@ -232,6 +226,23 @@ def main(argv: list[str] | None = None) -> int:
     print("-" * len(head))
     for n in records[0]["eval_us"]:
         print(f"{n:18s}" + "".join(f" | {r['eval_us'][n]:15.1f}" for r in records))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, help="write the figures as JSON to this file")
+    ap.add_argument("--repeats", type=int, default=30, help="batched calls per timing")
+    ap.add_argument("--seed", type=int, default=0)
+    opts = ap.parse_args(argv)
+    rng = np.random.default_rng(opts.seed)
+    robot, robot_name = load_benchmark_robot()
+    ok, reason = pinocchio_casadi_available()
+    backends = ["builtin"] + (["pinocchio"] if ok else [])
+    if not ok:
+        print(f"pinocchio backend skipped: {reason}", file=sys.stderr)
+    records = [bench(robot, b, k, opts.repeats, rng) for b in backends for k in ("rigid", "sea")]
+
+    _print_tables(records, robot_name, robot.model.nq)
     if opts.out:
         payload = {
             "robot": robot_name,
