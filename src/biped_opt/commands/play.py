@@ -23,6 +23,9 @@ import sys
 import warnings
 from pathlib import Path
 
+from biped_opt.result_robot import RobotChangedWarning, load_result_robot
+from biped_opt.results import GaitResult
+
 NAME = "play"
 HELP = "play a solved gait in the browser (Meshcat) or write a standalone HTML file"
 
@@ -60,8 +63,7 @@ def _announce(url: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the result and its robot, then serve or write the playback."""
-    from biped_opt.result_robot import RobotChangedWarning, load_result_robot
-    from biped_opt.results import GaitResult
+    # meshcat is imported only when a gait is played, not when the CLI builds its parser
     from biped_opt.viz import serve, write_html
     from biped_opt.viz.playback import check_html_path
 
