@@ -7,10 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
-import biped_opt
-
 README = Path(__file__).resolve().parents[1] / "README.md"
 MARK = "<!-- python-api -->"
 
@@ -30,10 +26,6 @@ def test_example_imports_from_the_facade_only():
     ]
 
 
-@pytest.mark.skipif(
-    biped_opt.solve.__module__ != "biped_opt.gaits.solve",
-    reason="needs the gait-level solve(problem) of biped_opt.gaits.solve",
-)
 def test_example_runs_from_a_temporary_directory(tmp_path):
     run = subprocess.run(
         [sys.executable, "-c", readme_example()],
