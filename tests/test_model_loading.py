@@ -19,8 +19,8 @@ from biped_opt.errors import (
     UnknownNameError,
 )
 from biped_opt.model import frame_planar_pose
-from biped_opt.model.cli_options import parse_foot, parse_pair, robot_arguments
 from biped_opt.model.resources import builtin_urdf, example_robot_data_dir
+from biped_opt.model.robot_spec import parse_foot, parse_pair, robot_arguments
 
 DATA = Path(__file__).parent / "data"
 POINTFOOT = DATA / "pointfoot_biped.urdf"

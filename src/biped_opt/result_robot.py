@@ -13,14 +13,15 @@ from __future__ import annotations
 import hashlib
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from biped_opt.errors import ResultFileError, RobotNotFoundError
+from biped_opt.model.loader import load_robot
+from biped_opt.model.resources import resolve_robot
+from biped_opt.model.robot import FootSpec, Robot
+from biped_opt.model.robot_spec import robot_arguments
 from biped_opt.result_io import ROBOT_COPY
 from biped_opt.vocabulary import Actuation
-
-if TYPE_CHECKING:
-    from biped_opt.model.robot import Robot
 
 
 class RobotChangedWarning(UserWarning):
@@ -51,7 +52,6 @@ def robot_record(robot: Robot) -> dict[str, Any]:
 
 
 def _load_arguments(record: dict[str, Any]) -> dict[str, Any]:
-    from biped_opt.model.robot import FootSpec
 
     feet = record.get("feet") or None
     pairs = record.get("pairs") or None
@@ -70,8 +70,6 @@ def _urdf_of(record: dict[str, Any], folder: Path) -> tuple[str | Path, Path | N
     """(source for load_robot, file whose hash is compared) of a record."""
     urdf = Path(record["urdf"]) if record.get("urdf") else None
     if record.get("source") in ("builtin", "example-robot-data") and record.get("lookup"):
-        from biped_opt.model.resources import resolve_robot
-
         try:
             path, _ = resolve_robot(record["lookup"])
             return record["lookup"], path
@@ -99,7 +97,6 @@ def load_result_robot(meta: dict[str, Any], folder: str | Path) -> Robot:
 
     Warns (:class:`RobotChangedWarning`) when the URDF's SHA-256 differs from the recorded one.
     """
-    from biped_opt.model.loader import load_robot
 
     folder = Path(folder)
     record = meta.get("robot_record")
@@ -120,8 +117,6 @@ def load_result_robot(meta: dict[str, Any], folder: str | Path) -> Robot:
 
 def _load_legacy(meta: dict[str, Any]) -> Robot:
     """Results written before robot records: the CLI's robot_args, else the robot's name."""
-    from biped_opt.model.cli_options import robot_arguments
-    from biped_opt.model.loader import load_robot
 
     args = meta.get("robot_args")
     if isinstance(args, dict) and args.get("robot"):

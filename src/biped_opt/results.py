@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from biped_opt.dynamics.state_layout import StateLayout
 from biped_opt.errors import ResultFileError
 from biped_opt.ocp import Solution
 from biped_opt.result_checks import (
@@ -197,15 +198,14 @@ class GaitResult:
 
     def split_state(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Split states (n, nx) into q, v (and theta, dtheta for SEAs)."""
-        nq, nv, na = self.meta["nq"], self.meta["nv"], self.meta["na"]
-        out = {"q": x[:, :nq]}
-        if self.actuation is Actuation.SOFT:
-            out["theta"] = x[:, nq : nq + na]
-            out["v"] = x[:, nq + na : nq + na + nv]
-            out["dtheta"] = x[:, nq + na + nv :]
-        else:
-            out["v"] = x[:, nq : nq + nv]
-        return out
+        return self.state_layout.split(np.asarray(x))
+
+    @property
+    def state_layout(self) -> StateLayout:
+        """Where q, v (and theta, dtheta for SEAs) sit in the states."""
+        meta = self.meta
+        elastic = self.actuation is Actuation.SOFT
+        return StateLayout(int(meta["nq"]), int(meta["nv"]), int(meta["na"]), elastic)
 
     def configurations(self, fps: float = 100.0) -> tuple[np.ndarray, np.ndarray]:
         """Uniformly sampled (times [s], q (n, nq)) of the half cycle, for viewers."""

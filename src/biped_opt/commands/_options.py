@@ -2,7 +2,7 @@
 that solve gaits (solve, study, bench) and the robot options of every command.
 
 The robot option strings become :func:`biped_opt.load_robot` keywords in
-:mod:`biped_opt.commands.robot_options`; this module holds their argparse part.
+:mod:`biped_opt.model.robot_spec`; this module holds their argparse part.
 """
 
 from __future__ import annotations
@@ -11,12 +11,12 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from biped_opt.commands.robot_options import FOOT_SYNTAX, PAIR_SYNTAX, robot_arguments
 from biped_opt.errors import RobotDescriptionError
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import DEFAULT_SOLVER
 from biped_opt.model.loader import load_robot
 from biped_opt.model.robot import Robot
+from biped_opt.model.robot_spec import FOOT_SYNTAX, PAIR_SYNTAX, robot_arguments
 from biped_opt.result_robot import load_result_robot
 from biped_opt.vocabulary import Backend, RotorInertia
 

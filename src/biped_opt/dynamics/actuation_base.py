@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from biped_opt.dynamics.state_layout import StateLayout
 from biped_opt.errors import BackendError, UnknownNameError
 from biped_opt.vocabulary import Actuation as ActuationKind
 
@@ -94,6 +95,11 @@ class Actuation(ABC):
     def is_elastic(self) -> bool:
         """Whether the model is series-elastic (``kind`` is ``Actuation.SOFT``)."""
         return self.kind is ActuationKind.SOFT
+
+    @property
+    def layout(self) -> StateLayout:
+        """Where q, v (and theta, dtheta) sit in the state (:class:`StateLayout`)."""
+        return StateLayout(self.nq, self.nv, self.na, self.is_elastic)
 
     @abstractmethod
     def split(self, x: SX) -> StateSplit:

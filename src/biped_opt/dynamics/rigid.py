@@ -55,7 +55,8 @@ class RigidActuation(Actuation):
         return self.nq + self.nv
 
     def split(self, x: SX) -> StateSplit:
-        return StateSplit(x[0 : self.nq], x[self.nq : self.nq + self.nv], None, None)
+        lay = self.layout
+        return StateSplit(lay.take(x, "q"), lay.take(x, "v"), None, None)
 
     def join(self, q, v, theta=None, dtheta=None):
         return ca.vertcat(q, v)

@@ -70,12 +70,9 @@ class SeriesElasticActuation(Actuation):
         return self.nq + self.nv + 2 * self.na
 
     def split(self, x: SX) -> StateSplit:
-        nq, na, nv = self.nq, self.na, self.nv
+        lay = self.layout
         return StateSplit(
-            x[0:nq],
-            x[nq + na : nq + na + nv],
-            x[nq : nq + na],
-            x[nq + na + nv : nq + 2 * na + nv],
+            lay.take(x, "q"), lay.take(x, "v"), lay.take(x, "theta"), lay.take(x, "dtheta")
         )
 
     def join(self, q, v, theta=None, dtheta=None):

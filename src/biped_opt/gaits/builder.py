@@ -13,6 +13,7 @@ are fixed by the stride law eq. (14) and the switching times are free.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -85,6 +86,7 @@ class GaitProblem:
         options: the modelling choices.
         dynamics: per phase name, its constrained dynamics.
         schedule: the gait schedule the problem was built from.
+        build_time_s: wall time of :func:`build_gait` (symbols, transcription, guess) [s].
     """
 
     robot: object
@@ -100,6 +102,7 @@ class GaitProblem:
     options: GaitOptions
     dynamics: dict[str, ConstrainedDynamics]
     schedule: GaitSchedule
+    build_time_s: float = float("nan")
 
     @property
     def gait(self) -> Gait | str:
@@ -133,6 +136,7 @@ def build_gait(
     Returns:
         The :class:`GaitProblem`, transcribed and with its default initial guess set.
     """
+    t_start = time.perf_counter()
     options = options or GaitOptions()
     actuation = Actuation.parse(actuation, "actuation")
     if len(robot.feet) != 2:
@@ -174,6 +178,7 @@ def build_gait(
     problem.periodicity = replace(periodicity, projection=_projection(b, gp, guess))
     gp.nlp = transcribe(problem, DirectCollocation(degree=options.degree, scheme=options.scheme))
     guess.apply(gp)
+    gp.build_time_s = time.perf_counter() - t_start
     return gp
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from biped_opt.dynamics import RigidActuation, SeriesElasticActuation
+from biped_opt.dynamics.state_layout import StateLayout
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.gaits.postures import FootTarget, interpolate_postures, solve_posture
 from biped_opt.gaits.stride import GRAVITY, Stride
@@ -292,11 +293,11 @@ def _lower_soft_phase(gp_rigid, traj, k: np.ndarray):
     B_m = np.asarray(act.motor_damping, dtype=float)
     Dn, _ = _node_derivative(traj)
     X = np.concatenate([traj.x[:-1, None, :], traj.xc], axis=1)  # (N, c+1, nx_soft)
-    q, theta = X[..., :nq], X[..., nq : nq + na]
-    v = X[..., nq + na : nq + na + nv]
+    lay = StateLayout(nq, nv, na, elastic=True)
+    q, theta, v = lay.take(X, "q"), lay.take(X, "theta"), lay.take(X, "v")
     a = np.einsum("ij,kjn->kin", Dn, v)
     u = k * (theta - q[..., idx_q]) + B_m * v[..., idx] + _rotor_torque(act, q, v, a, idx)
-    keep = np.r_[0:nq, nq + na : nq + na + nv]
+    keep = np.r_[lay.q, lay.v]
     return traj.x[:, keep], traj.xc[..., keep], u[:, 1:, :].mean(axis=1)
 
 

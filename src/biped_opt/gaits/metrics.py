@@ -81,11 +81,11 @@ def motor_power(gp, solution, samples_per_interval: int = SAMPLES_PER_INTERVAL):
     """
     act = gp.actuation_model
     robot = gp.robot
-    nq, nv, na = robot.model.nq, robot.model.nv, act.nu
+    lay = act.layout
     if act.is_elastic:
-        omega_idx = np.arange(nq + na + nv, nq + na + nv + na)
+        omega_idx = np.arange(lay.nx)[lay.dtheta]
     else:
-        omega_idx = nq + np.asarray(robot.actuated_v_indices, dtype=int)
+        omega_idx = lay.v.start + np.asarray(robot.actuated_v_indices, dtype=int)
     parts = [
         phase_power(solution.phase(ph.name), omega_idx, samples_per_interval) for ph in gp.phases
     ]

@@ -19,12 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from biped_opt.dynamics.state_layout import StateLayout
 from biped_opt.errors import ProblemDefinitionError
+from biped_opt.model.planar import CONTACT_ROWS
 from biped_opt.vocabulary import FootKind
 
 __all__ = ["NumericPhaseDynamics"]
 
-_PLANAR_ROWS = {FootKind.FLAT: (0, 2, 4), FootKind.POINT: (0, 2)}
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -81,7 +82,7 @@ class NumericPhaseDynamics:
                     f"unknown foot {name!r} in the contact set; feet: {list(by_name)}"
                 )
             foot = by_name[name]
-            blocks.append(_Row(self._fid(foot.frame), None, _PLANAR_ROWS[FootKind(foot.kind)]))
+            blocks.append(_Row(self._fid(foot.frame), None, CONTACT_ROWS[FootKind(foot.kind)]))
         for lp in getattr(robot, "loops", ()):
             blocks.append(_Row(self._fid(lp.frame_b), self._fid(lp.frame_a), (0, 2)))
         return tuple(blocks)
@@ -109,10 +110,8 @@ class NumericPhaseDynamics:
     # ---- state layout ---------------------------------------------------------------------
     def split(self, x: np.ndarray):
         """(q, v, theta, dtheta) of a state (theta/dtheta None for rigid)."""
-        nq, nv, na = self.nq, self.nv, self.na
-        if self.elastic:
-            return x[:nq], x[nq + na : nq + na + nv], x[nq : nq + na], x[nq + na + nv :]
-        return x[:nq], x[nq:], None, None
+        lay = StateLayout(self.nq, self.nv, self.na, self.elastic)
+        return lay.take(x, "q"), lay.take(x, "v"), lay.take(x, "theta"), lay.take(x, "dtheta")
 
     # ---- kinematics -----------------------------------------------------------------------
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:

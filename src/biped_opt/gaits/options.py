@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.gaits.schedule import GaitSchedule, schedule_of
 from biped_opt.ocp import Scheme
-from biped_opt.vocabulary import Gait, RotorInertia
+from biped_opt.vocabulary import Backend, Gait, RotorInertia
 
 __all__ = ["GaitOptions"]
 
@@ -37,7 +37,7 @@ class GaitOptions:
         first_phase_fraction: initial guess of t_s / T_h [-]: a number, a dict per gait
             (``{Gait.WALK: 0.8}``; gaits it does not name keep their schedule's) or None (the
             schedule's :attr:`GaitSchedule.first_phase_fraction`: walk 0.8, run 0.15).
-        backend: symbolic multibody backend ("auto", "pinocchio", "builtin").
+        backend: symbolic multibody backend (:class:`~biped_opt.vocabulary.Backend`).
         rotor_inertia: where a rigid actuator's motor inertia enters (:class:`RotorInertia`;
             default the paper's ``LINK`` model, sec. 2.1).
         velocity_limit: bound on the speed of every joint and motor [rad/s] (m/s for prismatic
@@ -56,7 +56,7 @@ class GaitOptions:
     clearance_window: tuple[float, float] = (0.25, 0.75)
     min_phase_fraction: float = 0.08
     first_phase_fraction: float | dict | None = None
-    backend: str = "auto"
+    backend: Backend | str = Backend.AUTO
     rotor_inertia: RotorInertia = RotorInertia.LINK
     velocity_limit: float | None = None
 

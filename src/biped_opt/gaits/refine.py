@@ -59,7 +59,7 @@ class Refinement:
 
 def capped_stiffness(result: GaitResult, options: GaitOptions) -> list[str]:
     """Stiffness parameters that sit on a cap below the physical upper bound (labels)."""
-    bounds = result.meta.get("active_bounds", {}).get("stiffness", {})
+    bounds = result.active_bounds.stiffness
     top = float(options.stiffness_bounds[1])
     return [
         label
@@ -70,8 +70,8 @@ def capped_stiffness(result: GaitResult, options: GaitOptions) -> list[str]:
 
 def _drift(result: GaitResult) -> float:
     """The result's local re-simulation drift (inf when it was not verified)."""
-    v = result.meta.get("verification") or {}
-    d = v.get("resim_drift_local")
+    v = result.verification
+    d = None if v is None else v.resim_drift_local
     return float("inf") if d is None else float(d)
 
 
@@ -138,7 +138,7 @@ def solve_resolved(
         options = refined_options(options, request.gait)
         result = solve_gait(robot, request, options, solver, warm_start=result, verify=True)
     result.meta["mesh_refinement"] = history
-    resolved = result.status == Status.OPTIMAL and not history[-1]["refine_because"]
+    resolved = result.status is Status.OPTIMAL and not history[-1]["refine_because"]
     result.meta["resolved"] = bool(resolved)
     return result
 

@@ -165,14 +165,9 @@ def solve(
             defect on a finer grid (stored under ``meta["verification"]``).
 
     Returns:
-        The :class:`GaitResult`; ``result.status`` tells whether IPOPT converged.  Its
-        ``build_time_s`` is ``problem.build_time_s`` when the problem records it, else the
-        transcription time.
+        The :class:`GaitResult`; ``result.status`` tells whether IPOPT converged.
     """
-    build_s = getattr(problem, "build_time_s", None)
-    if build_s is None:
-        build_s = float(problem.nlp.build_time_s)
-    return _solve(problem, solver, warm_start, verify, time.perf_counter(), build_s)
+    return _solve(problem, solver, warm_start, verify, time.perf_counter(), problem.build_time_s)
 
 
 def solve_gait(
@@ -197,8 +192,7 @@ def solve_gait(
     gp = build_gait(
         robot, request.gait, request.actuation, request.speed, request.clearance, options
     )
-    build_s = time.perf_counter() - t_start
-    return _solve(gp, solver, warm_start, verify, t_start, build_s)
+    return _solve(gp, solver, warm_start, verify, t_start, gp.build_time_s)
 
 
 def _rigid_seed(gp: GaitProblem, solver: SolverOptions) -> dict:
@@ -253,7 +247,7 @@ def _solve(
     meta["stages"] = stages
     switch = [st for st in stages if st["stage"] == "switch time result"]
     meta["switch_time_gradient"] = switch[-1]["switch_gradient"] if switch else None
-    result = GaitResult(meta=meta, solution=solution)
+    result = GaitResult.from_meta(meta, solution)
     if verify and solution.success:
-        meta["verification"] = verify_gait(gp, solution)
+        result.verification = verify_gait(gp, solution)
     return result

@@ -24,7 +24,7 @@ from typing import Any
 from biped_opt.errors import ResultFileError
 from biped_opt.gaits.refine import solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
-from biped_opt.gaits.verify import CONSISTENT_DRIFT
+from biped_opt.result_verification import DRIFT_LIMIT
 from biped_opt.results import GaitResult
 from biped_opt.study.chain import CaseResult
 from biped_opt.study.grid import Case
@@ -44,8 +44,6 @@ __all__ = [
 
 RESULTS_DIR = "results"
 
-#: A converged case whose local re-simulation drift exceeds this is not dynamically consistent.
-DRIFT_LIMIT = CONSISTENT_DRIFT
 
 _RECORD_KEYS = (
     "status",

@@ -10,8 +10,8 @@ from typing import Any
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.model import Robot
-from biped_opt.model.cli_options import robot_arguments
 from biped_opt.model.loader import load_robot
+from biped_opt.model.robot_spec import robot_arguments
 from biped_opt.vocabulary import Backend, RotorInertia
 
 __all__ = ["SETTINGS_FILE", "StudySettings", "clear_robot_cache", "load_study_robot"]

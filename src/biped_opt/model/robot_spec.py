@@ -1,10 +1,9 @@
-"""Robot option strings -> :func:`biped_opt.load_robot` keyword arguments.
+"""Robot specification strings -> :func:`biped_opt.load_robot` keyword arguments.
 
-The strings are those of the CLI's robot options (``--foot``, ``--pair``, ``--sagittal-reduction``,
-``--srdf``, ``--motor-inertia``, ``--motor-damping``, ``--torque-limit``; the argparse part is
-:mod:`biped_opt.commands._options`), also stored in ``result.json``'s ``robot_args`` and in a
-study's settings, so that a robot can be loaded again from them (this module does not import
-argparse, so readers of those files can use it)::
+A robot is written down as text in ``result.json``'s ``robot_args`` and in a study's settings, so
+that it can be loaded again.  The strings are those the CLI's robot options take (``--foot``,
+``--pair``, ``--sagittal-reduction``, ``--srdf``, ``--motor-inertia``, ``--motor-damping``,
+``--torque-limit``; the argparse part is :mod:`biped_opt.commands._options`)::
 
     robot_arguments(["left=foot_a", "right=foot_b"], ["hip_a:hip_b", "knee_a:knee_b"])
 """
