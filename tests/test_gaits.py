@@ -15,7 +15,7 @@ from biped_opt.gaits.solve import GaitRequest, solve_gait
 from biped_opt.gaits.stride import GRAVITY, STRIDE_LAW, Gait, stride_from_speed
 from biped_opt.model import load_robot
 from biped_opt.ocp import Block
-from biped_opt.results import REQUIRED_KEYS, GaitResult
+from biped_opt.results.gait_result import REQUIRED_KEYS, GaitResult
 
 SMALL = GaitOptions(intervals=(10, 4), backend="builtin")
 

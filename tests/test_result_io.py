@@ -18,14 +18,14 @@ from biped_opt.cli import main
 from biped_opt.errors import DamagedResultError, OutputLocationError, ResultFileError
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import GaitRequest, solve_gait
-from biped_opt.result_io import check_output_folder, read_result_files
-from biped_opt.result_robot import (
+from biped_opt.results import GaitResult
+from biped_opt.results.files import check_output_folder, read_result_files
+from biped_opt.results.robot import (
     RobotChangedWarning,
     check_warm_start,
     load_result_robot,
     robot_record,
 )
-from biped_opt.results import GaitResult
 
 DATA = Path(__file__).parent / "data"
 POINTFOOT = DATA / "pointfoot_biped.urdf"

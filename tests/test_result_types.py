@@ -12,10 +12,10 @@ import pytest
 
 from biped_opt.errors import DamagedResultError
 from biped_opt.gaits.metrics import gait_verdict
-from biped_opt.result_checks import FORMAT_VERSION
-from biped_opt.result_types import ActiveBounds, GaitMetrics, KzzSummary
-from biped_opt.result_verification import DRIFT_LIMIT, Verification
 from biped_opt.results import GaitResult
+from biped_opt.results.checks import FORMAT_VERSION
+from biped_opt.results.metrics import ActiveBounds, GaitMetrics, KzzSummary
+from biped_opt.results.verification import DRIFT_LIMIT, Verification
 from biped_opt.vocabulary import Actuation, Gait, Status
 
 # A rigid walk of the point-foot biped (mesh (6, 3), verified) as the package wrote it before

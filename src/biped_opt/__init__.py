@@ -6,7 +6,7 @@ The names a script needs are importable from here::
 
 ``load_robot`` (:mod:`biped_opt.model`), ``build_gait`` and ``GaitOptions``
 (:mod:`biped_opt.gaits.builder`), ``solve`` (:mod:`biped_opt.gaits.solve`: solve a built gait
-problem, then verify it), ``GaitResult`` (:mod:`biped_opt.results`), ``run_study``
+problem, then verify it), ``GaitResult`` (:mod:`biped_opt.results.gait_result`), ``run_study``
 (:mod:`biped_opt.study`), ``write_html`` (:mod:`biped_opt.viz`), the vocabulary ``Gait`` and
 ``Actuation`` (:mod:`biped_opt.vocabulary`), ``BipedOptError`` (the base of every error the
 package raises) and ``__version__``.  The model types ``Robot``, ``FootSpec``, ``Foot``,
@@ -33,7 +33,7 @@ _LAZY: dict[str, str] = {
     "build_gait": "biped_opt.gaits.builder",
     "GaitOptions": "biped_opt.gaits.builder",
     "solve": "biped_opt.gaits.solve",
-    "GaitResult": "biped_opt.results",
+    "GaitResult": "biped_opt.results.gait_result",
     "run_study": "biped_opt.study",
     "write_html": "biped_opt.viz",
     "ActuatorSpec": "biped_opt.model",

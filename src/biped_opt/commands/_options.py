@@ -17,7 +17,7 @@ from biped_opt.gaits.solve import DEFAULT_SOLVER
 from biped_opt.model.loader import load_robot
 from biped_opt.model.robot import Robot
 from biped_opt.model.robot_spec import FOOT_SYNTAX, PAIR_SYNTAX, robot_arguments
-from biped_opt.result_robot import load_result_robot
+from biped_opt.results.robot import load_result_robot
 from biped_opt.vocabulary import Backend, RotorInertia
 
 DEGREES = (1, 2, 3, 4, 5)
@@ -228,7 +228,7 @@ def load_robot_from_args(args: argparse.Namespace) -> Robot:
 def robot_for_result(args: argparse.Namespace, meta: dict, folder=None) -> Robot:
     """The robot of a saved result: the command's robot options when ``--robot`` (or the
     positional ROBOT) is given, else the robot the result records
-    (:func:`biped_opt.result_robot.load_result_robot`).  For commands that read results
+    (:func:`biped_opt.results.robot.load_result_robot`).  For commands that read results
     (``play``): they add :func:`add_robot_arguments` and call this."""
     if getattr(args, "robot", None) or getattr(args, "robot_positional", None):
         return load_robot_from_args(args)

@@ -23,8 +23,8 @@ import sys
 import warnings
 from pathlib import Path
 
-from biped_opt.result_robot import RobotChangedWarning, load_result_robot
 from biped_opt.results import GaitResult
+from biped_opt.results.robot import RobotChangedWarning, load_result_robot
 
 NAME = "play"
 HELP = "play a solved gait in the browser (Meshcat) or write a standalone HTML file"

@@ -57,9 +57,9 @@ from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.model.actuators import require_motor_inertia, zero_inertia_warning
 from biped_opt.model.robot import Robot
 from biped_opt.ocp.progress import ProgressPrinter, reporting
-from biped_opt.result_io import check_output_folder, save_or_rescue
-from biped_opt.result_robot import check_warm_start
 from biped_opt.results import GaitResult
+from biped_opt.results.files import check_output_folder, save_or_rescue
+from biped_opt.results.robot import check_warm_start
 from biped_opt.vocabulary import Actuation, Gait
 
 NAME = "solve"

@@ -61,7 +61,7 @@ from biped_opt.commands._options import (
     robot_options,
 )
 from biped_opt.model.actuators import require_motor_inertia
-from biped_opt.result_io import check_output_folder
+from biped_opt.results.files import check_output_folder
 from biped_opt.study.case_files import failed_cases, finished_cases
 from biped_opt.study.grid import ACTUATIONS, GAITS, Case, build_grid, default_grid
 from biped_opt.study.runner import run_study

@@ -2,7 +2,7 @@
 
 The position gap and gap rate of every loop closure (eq. (4b) of the loops) at every
 interval-boundary and collocation state of the solution, in numeric Pinocchio; a linkage counts
-as closed when the gap stays within :data:`~biped_opt.result_verification.LOOP_GAP_LIMIT`.
+as closed when the gap stays within :data:`~biped_opt.results.verification.LOOP_GAP_LIMIT`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 
 from biped_opt.gaits.numeric_dynamics import NumericPhaseDynamics
 from biped_opt.gaits.resimulation import stiffness_parameters
-from biped_opt.result_verification import LOOP_GAP_LIMIT
+from biped_opt.results.verification import LOOP_GAP_LIMIT
 
 __all__ = ["LOOP_GAP_LIMIT", "loop_closure_residual"]
 

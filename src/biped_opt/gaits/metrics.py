@@ -30,8 +30,8 @@ import numpy as np
 
 from biped_opt.gaits.stride import GRAVITY
 from biped_opt.ocp.collocation import lagrange_matrix
-from biped_opt.result_types import EFFORT_COT_UNIT
-from biped_opt.result_verification import (
+from biped_opt.results.metrics import EFFORT_COT_UNIT
+from biped_opt.results.verification import (
     DEFECT_LIMIT,
     DRIFT_LIMIT,
     LOOP_GAP_LIMIT,
@@ -129,7 +129,7 @@ def gait_metrics(gp, solution) -> dict[str, Any]:
 # ------------------------------------------------------------------------------- verdict
 
 # The limits of a verified gait (DRIFT_LIMIT, DEFECT_LIMIT, LOOP_GAP_LIMIT) and the checks
-# against them are defined in biped_opt.result_verification and re-exported here.
+# against them are defined in biped_opt.results.verification and re-exported here.
 
 EXIT_ACCEPTABLE = 3
 """Exit status of ``biped-opt solve`` when IPOPT stopped at its acceptable level (verified)."""

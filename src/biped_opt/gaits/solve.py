@@ -22,8 +22,8 @@ from biped_opt.gaits.guess import lift_across_actuations, soft_guess_from_rigid
 from biped_opt.gaits.verify import verify_gait
 from biped_opt.ocp import Solution, SolverOptions
 from biped_opt.ocp import staged as ocp_staged
-from biped_opt.result_robot import robot_record
 from biped_opt.results import GaitResult
+from biped_opt.results.robot import robot_record
 from biped_opt.vocabulary import Actuation, Gait
 
 __all__ = [

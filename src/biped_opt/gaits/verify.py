@@ -15,7 +15,7 @@ Three checks, all numeric and all independent of the NLP's own constraint evalua
    as closed when the gap stays within :data:`LOOP_GAP_LIMIT`.
 
 :func:`verify_gait` returns the JSON-able record of all three;
-:class:`biped_opt.result_verification.Verification` is its typed form and holds the verdict.
+:class:`biped_opt.results.verification.Verification` is its typed form and holds the verdict.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from biped_opt.gaits.fine_defect import fine_defect
 from biped_opt.gaits.loop_closure import loop_closure_residual
 from biped_opt.gaits.numeric_dynamics import NumericPhaseDynamics
 from biped_opt.gaits.resimulation import resimulate, state_labels
-from biped_opt.result_verification import DRIFT_LIMIT, LOOP_GAP_LIMIT
+from biped_opt.results.verification import DRIFT_LIMIT, LOOP_GAP_LIMIT
 
 __all__ = [
     "CONSISTENT_DRIFT",
@@ -44,7 +44,7 @@ __all__ = [
 CONSISTENT_DRIFT = DRIFT_LIMIT
 """Largest local re-simulation drift (max state error within one interval, in the state's own
 units) of a gait that is treated as dynamically consistent
-(:data:`biped_opt.result_verification.DRIFT_LIMIT`)."""
+(:data:`biped_opt.results.verification.DRIFT_LIMIT`)."""
 
 
 def verify_gait(gp, solution, substeps: int = 20, fine_factor: int = 8) -> dict:
@@ -67,7 +67,7 @@ def verify_gait(gp, solution, substeps: int = 20, fine_factor: int = 8) -> dict:
         ``fine_defect_rms`` (implicit DAE residual between the collocation points, mixed units),
         ``loop_gap`` / ``loop_gap_rate`` / ``loops_closed`` (:func:`loop_closure_residual`),
         and ``phases``: the same per phase.  See the module docstring;
-        :meth:`Verification.from_dict <biped_opt.result_verification.Verification.from_dict>`
+        :meth:`Verification.from_dict <biped_opt.results.verification.Verification.from_dict>`
         gives the typed record.
     """
     if int(substeps) < 1 or int(fine_factor) < 1:

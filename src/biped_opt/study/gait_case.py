@@ -24,8 +24,8 @@ from typing import Any
 from biped_opt.errors import ResultFileError
 from biped_opt.gaits.refine import solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
-from biped_opt.result_verification import DRIFT_LIMIT
 from biped_opt.results import GaitResult
+from biped_opt.results.verification import DRIFT_LIMIT
 from biped_opt.study.chain import CaseResult
 from biped_opt.study.grid import Case
 from biped_opt.study.payloads import PayloadIO

@@ -5,9 +5,9 @@ by any tool) and ``result.npz`` (the full NLP solution, from which every traject
 again after loading, and a uniform sampling of q for viewers that do not want to interpolate).
 Viewers and plots read results only; nothing here builds an NLP.
 
-The json is written from the result's typed fields (:class:`~biped_opt.result_types.
-GaitMetrics`, :class:`~biped_opt.result_verification.Verification`, ...) and carries
-``format_version`` (:data:`~biped_opt.result_checks.FORMAT_VERSION`); files without it, written
+The json is written from the result's typed fields (:class:`~biped_opt.results.metrics.
+GaitMetrics`, :class:`~biped_opt.results.verification.Verification`, ...) and carries
+``format_version`` (:data:`~biped_opt.results.checks.FORMAT_VERSION`); files without it, written
 before it existed, are read as version 1.
 """
 
@@ -24,15 +24,15 @@ import numpy as np
 from biped_opt.dynamics.state_layout import StateLayout
 from biped_opt.errors import ResultFileError
 from biped_opt.ocp import Solution
-from biped_opt.result_checks import (
+from biped_opt.results.checks import (
     FORMAT,
     FORMAT_VERSION,
     REQUIRED_KEYS,
     parse_typed_fields,
 )
-from biped_opt.result_io import read_result_files, result_folder, write_result_files
-from biped_opt.result_types import ActiveBounds, GaitMetrics
-from biped_opt.result_verification import Verification, weight_torque
+from biped_opt.results.files import read_result_files, result_folder, write_result_files
+from biped_opt.results.metrics import ActiveBounds, GaitMetrics
+from biped_opt.results.verification import Verification, weight_torque
 from biped_opt.vocabulary import Actuation, Gait, Status
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "REQUIRED_KEYS", "GaitResult"]
@@ -122,7 +122,7 @@ class GaitResult:
 
     @property
     def metrics(self) -> GaitMetrics:
-        """Every figure of the solve (:class:`~biped_opt.result_types.GaitMetrics`)."""
+        """Every figure of the solve (:class:`~biped_opt.results.metrics.GaitMetrics`)."""
         return GaitMetrics.from_meta(self.meta)
 
     @property
@@ -145,7 +145,7 @@ class GaitResult:
     @property
     def verified(self) -> bool | None:
         """Whether every verification check passes (None when the verification did not run);
-        see :meth:`~biped_opt.result_verification.Verification.checks`."""
+        see :meth:`~biped_opt.results.verification.Verification.checks`."""
         ver = self.verification
         if ver is None:
             return None
@@ -235,7 +235,7 @@ class GaitResult:
     def save(self, folder: str | Path) -> Path:
         """Write ``result.json`` and ``result.npz`` into ``folder`` as one unit.
 
-        See :mod:`biped_opt.result_io`: the folder is checked first, both files carry one
+        See :mod:`biped_opt.results.files`: the folder is checked first, both files carry one
         ``result_id`` and a user URDF named by ``meta["robot_record"]`` is copied beside them.
         """
         arrays, sol_meta = self.solution.to_dict()

@@ -4,7 +4,7 @@
 stiffness, solver effort); :class:`ActiveBounds` the bounds the solution sits on.  Both parse
 the flat metadata dict of a result (:meth:`GaitMetrics.from_meta`) and write it back
 (:meth:`GaitMetrics.to_dict`), so a result file and its typed view carry the same numbers.  The
-verification record is :class:`biped_opt.result_verification.Verification`.
+verification record is :class:`biped_opt.results.verification.Verification`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from biped_opt.result_fields import float_list, float_map, mapping, opt_float, opt_int, opt_str
+from biped_opt.results.fields import (
+    float_list,
+    float_map,
+    mapping,
+    opt_float,
+    opt_int,
+    opt_str,
+)
 
 __all__ = ["EFFORT_COT_UNIT", "ActiveBounds", "GaitMetrics", "KzzSummary"]
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from biped_opt.gaits.stride import GRAVITY
-from biped_opt.result_fields import (
+from biped_opt.results.fields import (
     float_list,
     float_map,
     mapping,

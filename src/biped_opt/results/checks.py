@@ -2,8 +2,8 @@
 
 :func:`check_result` checks the schema of result.json (format and format version, keys, value
 types and ranges), its typed records (the metrics, active bounds and verification parse as
-:class:`~biped_opt.result_types.GaitMetrics`, :class:`~biped_opt.result_types.ActiveBounds` and
-:class:`~biped_opt.result_verification.Verification`), the solution block, the arrays of
+:class:`~biped_opt.results.GaitMetrics`, :class:`~biped_opt.results.ActiveBounds` and
+:class:`~biped_opt.results.verification.Verification`), the solution block, the arrays of
 result.npz (present, numeric, finite, of the shapes that the json's state sizes, phase degrees
 and collocation schemes imply) and their consistency: the phase durations add up to
 ``half_period``, the knots ``tau`` are the collocation points of the recorded degree and scheme,
@@ -20,9 +20,9 @@ import numpy as np
 
 from biped_opt.errors import DamagedResultError
 from biped_opt.ocp.solution import Timings
-from biped_opt.result_fields import PARSE_ERRORS
-from biped_opt.result_types import ActiveBounds, GaitMetrics
-from biped_opt.result_verification import Verification
+from biped_opt.results.fields import PARSE_ERRORS
+from biped_opt.results.metrics import ActiveBounds, GaitMetrics
+from biped_opt.results.verification import Verification
 from biped_opt.vocabulary import Actuation, Gait, Status
 
 FORMAT = "biped_opt.gait/1"
@@ -30,7 +30,7 @@ FORMAT = "biped_opt.gait/1"
 FORMAT_VERSION = 2
 """Version of the content of result.json within :data:`FORMAT`.  1: files without a
 ``format_version`` key (metadata written as collected); 2: written from the typed records
-(:class:`~biped_opt.result_types.GaitMetrics`, :class:`~biped_opt.result_verification.
+(:class:`~biped_opt.results.metrics.GaitMetrics`, :class:`~biped_opt.results.verification.
 Verification`), every metric key present (null when not measured).  Both are read."""
 SOLUTION_FORMAT = "biped_opt.ocp.Solution/1"
 REQUIRED_KEYS = (

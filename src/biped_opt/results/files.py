@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from biped_opt.errors import DamagedResultError, OutputLocationError, ResultFileError
-from biped_opt.result_checks import check_result
+from biped_opt.results.checks import check_result
 
 RESULT_JSON = "result.json"
 RESULT_NPZ = "result.npz"
@@ -240,7 +240,7 @@ def read_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def read_result_files(folder: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """(meta, arrays) of a result folder, both validated (see :mod:`biped_opt.result_checks`)."""
+    """(meta, arrays) of a result folder, both validated (see :mod:`biped_opt.results.checks`)."""
     folder = result_folder(folder)
     jpath, npath = folder / RESULT_JSON, folder / RESULT_NPZ
     cases = sorted(p.name for p in (folder / "results").glob("*") if (p / RESULT_JSON).is_file())

@@ -20,7 +20,7 @@ from biped_opt.model.loader import load_robot
 from biped_opt.model.resources import resolve_robot
 from biped_opt.model.robot import FootSpec, Robot
 from biped_opt.model.robot_spec import robot_arguments
-from biped_opt.result_io import ROBOT_COPY
+from biped_opt.results.files import ROBOT_COPY
 from biped_opt.vocabulary import Actuation
 
 
