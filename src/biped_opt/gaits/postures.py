@@ -15,7 +15,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from biped_opt.errors import ProblemDefinitionError
-from biped_opt.model.planar import frame_planar_pose, loop_residual
+from biped_opt.model.loops import loop_residual
+from biped_opt.model.planar import frame_planar_pose
 from biped_opt.vocabulary import FootKind
 
 

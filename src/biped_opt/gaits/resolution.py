@@ -15,7 +15,7 @@ import scipy.linalg as sla
 
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.gaits.options import GaitOptions
-from biped_opt.model.planar import loop_jacobian
+from biped_opt.model.loops import loop_jacobian
 from biped_opt.ocp import DirectCollocation, Parameter
 
 __all__ = ["resolved_stiffness", "spring_mode_frequency", "stiffness_parameter"]

@@ -14,11 +14,8 @@ import math
 from dataclasses import dataclass
 
 from biped_opt.errors import ProblemDefinitionError
+from biped_opt.model.planar import GRAVITY
 from biped_opt.vocabulary import Gait
-
-GRAVITY = 9.81
-"""Gravity acceleration [m/s^2]."""
-
 
 STRIDE_LAW = {Gait.WALK: (1.0, 0.42), Gait.RUN: (1.06, 0.37)}
 """(alpha, beta) of eq. (14): walking after the paper's [31], running fitted to its [32]."""

@@ -18,7 +18,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from biped_opt.gaits.stride import GRAVITY
+from biped_opt.model.planar import GRAVITY
 from biped_opt.results.fields import (
     float_list,
     float_map,
