@@ -31,7 +31,7 @@ def describe_solution(gp: GaitProblem, solution: Solution) -> dict:
     return {
         "robot": robot.name,
         "robot_source": robot.source or (str(robot.urdf_path) if robot.urdf_path else robot.name),
-        "gait": stride.gait.value,
+        "gait": str(stride.gait),
         "actuation": gp.actuation.value,
         "speed": stride.speed,
         "clearance": stride.clearance,
