@@ -38,12 +38,25 @@ sweep: on a finished folder it polishes only (tried starts are not solved again)
 and REPORT.md list the relaxation violations (a stricter f_h cheaper than a looser one by more
 than 1 %) before and after.
 
+Sensitivity (--sensitivity [--variants NAME ...]): solve the grid once per modelling variant,
+each changing one choice the paper does not state from the default: default, armature (rigid
+rotor inertia as joint armature), velocity-6 and velocity-15 (joint and motor speed limit
+6 / 15 rad/s instead of the URDF's 10), phase-0.02 (minimum phase fraction 0.02 instead of
+0.08).  Each variant is an ordinary study in DIR/variants/<name>/ (resumable the same way);
+DIR/SENSITIVITY.md and DIR/sensitivity.json hold one row per variant with the headline numbers
+(v_wr rigid/soft, v_RS, max walking saving, converged running speeds).  Reduce the grid with
+--gaits, --actuations, --speeds, --clearances; --rotor-inertia, --velocity-limit and
+--min-phase-fraction must stay at their defaults (the variants set them).  Foot length and the
+ankle four-bar ratio are not varied.
+
 The exit status is 0 when the study ran (whatever the cases' statuses), 130 on Ctrl-C.
 
 examples:
   biped-opt study --out study --quick --actuations rigid --workers 2
   biped-opt study --out study --gaits walk --speeds 0.3 0.4 --clearances 0.01 --intervals 10 4
   biped-opt study --out study --scheduler tcp://10.0.0.5:8786
+  biped-opt study --out sens --sensitivity --actuations rigid --speeds 0.2 0.4 0.6 \
+      --clearances 0.01 --workers 1
 """
 
 from __future__ import annotations
@@ -65,6 +78,7 @@ from biped_opt.results.files import check_output_folder
 from biped_opt.study.case_files import failed_cases, finished_cases
 from biped_opt.study.grid import ACTUATIONS, GAITS, Case, build_grid, default_grid
 from biped_opt.study.runner import run_study
+from biped_opt.study.sensitivity import VARIANTS, run_sensitivity, select_variants
 from biped_opt.study.settings import StudySettings, load_study_robot
 from biped_opt.vocabulary import Actuation
 
@@ -117,6 +131,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=2,
         metavar="N",
         help="at most N multi-start passes (default 2; stops when a pass improves nothing)",
+    )
+    parser.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="solve the grid once per modelling variant (DIR/variants/<name>/) and write "
+        "DIR/SENSITIVITY.md and DIR/sensitivity.json: the headline numbers per variant",
+    )
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=[v.name for v in VARIANTS],
+        default=None,
+        metavar="NAME",
+        help="with --sensitivity: only these variants (default all: "
+        + ", ".join(v.name for v in VARIANTS)
+        + ")",
     )
     add_robot_arguments(parser)
 
@@ -183,6 +213,11 @@ def run(args: argparse.Namespace) -> int:
     settings = _settings(args, ro)
     if any(c.actuation is Actuation.SOFT for c in cases):
         require_motor_inertia(load_study_robot(settings.robot, settings))
+    if args.sensitivity:
+        return _run_sensitivity(args, cases, settings)
+    if args.variants is not None:
+        print("error: --variants needs --sensitivity", file=sys.stderr)
+        return 2
     done = len(finished_cases(args.out, cases))
     failed = failed_cases(args.out, cases) if args.retry_failed else []
     retry = f", {len(failed)} failed ones to solve again" if failed else ""
@@ -213,6 +248,38 @@ def run(args: argparse.Namespace) -> int:
         return 130
     _print_numbers(study)
     print(f"report: {Path(args.out) / study['report']}")
+    return 0
+
+
+def _run_sensitivity(args: argparse.Namespace, cases: list[Case], settings: StudySettings) -> int:
+    """Solve the grid once per variant, then print the sensitivity table."""
+    variants = select_variants(args.variants)
+    print(
+        f"sensitivity study in {args.out}: {len(cases)} cases x {len(variants)} variants "
+        f"({', '.join(v.name for v in variants)})",
+        flush=True,
+    )
+    try:
+        run_sensitivity(
+            args.out,
+            cases,
+            settings,
+            variants,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.no_progress,
+            retry_failed=args.retry_failed,
+            multistart=args.multistart,
+            rounds=args.rounds,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: the finished cases are kept in {args.out / 'variants'}; run the "
+            "same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    print((Path(args.out) / "SENSITIVITY.md").read_text(encoding="utf-8"))
     return 0
 
 
