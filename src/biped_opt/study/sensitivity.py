@@ -173,8 +173,6 @@ def _cells(study: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> dict[
 
 def _notes(study: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], cells: Mapping) -> dict:
     """Why each number in the grid is missing (the report's headline notes)."""
-    if not rows:
-        return {}
     explained = headline_rows(study, Table([dict(r) for r in rows]))
     return {
         key: explained[i][3]
@@ -339,6 +337,9 @@ def run_sensitivity(
         study_options: passed to :func:`run_study` (``workers``, ``progress``,
             ``retry_failed``, ``multistart``, ...).
 
+    The table is rewritten after each variant, so it holds the finished variants' rows while
+    the later ones solve.
+
     Returns:
         The content of ``sensitivity.json``: ``grid`` (sentence), ``rows``
         (:func:`sensitivity_rows`), ``columns``, ``folders`` and ``wall_time_s`` per variant [s].
@@ -358,14 +359,14 @@ def run_sensitivity(
     variants = list(VARIANTS if variants is None else variants)
     out = Path(out_dir)
     settings = [v.settings(base) for v in variants]  # all validated before any solve
-    results, times = [], {}
+    results, times, data = [], {}, {}
     for variant, s in zip(variants, settings, strict=True):
         folder = out / VARIANTS_DIR / variant.name
         study = run_study(folder, cases, s, **study_options)
-        table = Table.from_csv(folder / "summary.csv")
-        results.append((variant, study, table.rows))
+        results.append((variant, study, Table.from_csv(folder / "summary.csv").rows))
         times[variant.name] = study.get("wall_time_s")
-    return write_sensitivity(out, cases, base, results, times)
+        data = write_sensitivity(out, cases, base, results, times)  # the rows so far
+    return data
 
 
 def write_sensitivity(
