@@ -55,8 +55,7 @@ examples:
   biped-opt study --out study --quick --actuations rigid --workers 2
   biped-opt study --out study --gaits walk --speeds 0.3 0.4 --clearances 0.01 --intervals 10 4
   biped-opt study --out study --scheduler tcp://10.0.0.5:8786
-  biped-opt study --out sens --sensitivity --actuations rigid --speeds 0.2 0.4 0.6 \
-      --clearances 0.01 --workers 1
+  biped-opt study --out sens --sensitivity --actuations rigid --speeds 0.2 0.4 --clearances 0.01
 """
 
 from __future__ import annotations
