@@ -246,7 +246,8 @@ def test_tiny_real_sensitivity_run(tmp_path):
     assert all(r["cells"]["v_wr_rigid"] == NOT_IN_GRID for r in data["rows"])
     assert "| **velocity-6** |" in out
     # resuming solves nothing again
-    before = (tmp_path / "variants" / "default" / "cases" / "walk-rigid-v0.300-f0.010.json").stat()
+    records = sorted((tmp_path / "variants").glob("*/cases/walk-rigid-*.json"))
+    assert len([p for p in records if not p.name.endswith(".payload.json")]) == 4
+    before = {p: p.stat().st_mtime_ns for p in records}
     assert _cli(args)[0] == 0
-    after = (tmp_path / "variants" / "default" / "cases" / "walk-rigid-v0.300-f0.010.json").stat()
-    assert before.st_mtime_ns == after.st_mtime_ns
+    assert {p: p.stat().st_mtime_ns for p in records} == before
