@@ -230,12 +230,7 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             cases,
             settings,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=not args.no_progress,
-            retry_failed=args.retry_failed,
-            multistart=args.multistart,
-            rounds=args.rounds,
+            **_run_options(args),
         )
     except KeyboardInterrupt:
         kept = len(finished_cases(args.out, cases))
@@ -248,6 +243,18 @@ def run(args: argparse.Namespace) -> int:
     _print_numbers(study)
     print(f"report: {Path(args.out) / study['report']}")
     return 0
+
+
+def _run_options(args: argparse.Namespace) -> dict:
+    """The keyword arguments of :func:`run_study` that come from the run options."""
+    return {
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+        "progress": not args.no_progress,
+        "retry_failed": args.retry_failed,
+        "multistart": args.multistart,
+        "rounds": args.rounds,
+    }
 
 
 def _run_sensitivity(args: argparse.Namespace, cases: list[Case], settings: StudySettings) -> int:
@@ -264,12 +271,7 @@ def _run_sensitivity(args: argparse.Namespace, cases: list[Case], settings: Stud
             cases,
             settings,
             variants,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=not args.no_progress,
-            retry_failed=args.retry_failed,
-            multistart=args.multistart,
-            rounds=args.rounds,
+            **_run_options(args),
         )
     except KeyboardInterrupt:
         print(
