@@ -49,10 +49,10 @@ from biped_opt.commands._options import (
     model_options_from_args,
     robot_options,
 )
-from biped_opt.gaits.builder import GaitOptions
+from biped_opt.gaits.builder import GaitOptions, build_gait
 from biped_opt.gaits.metrics import gait_verdict
 from biped_opt.gaits.refine import solve_resolved
-from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
+from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve
 from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.model.actuators import require_motor_inertia, zero_inertia_warning
 from biped_opt.model.robot import Robot
@@ -150,13 +150,14 @@ def _solve(
 ) -> GaitResult:
     """One solve on the given mesh (verified unless --no-verify), or with --refine the solve on
     the refined mesh; progress lines unless --quiet."""
-    request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
     solver = replace(DEFAULT_SOLVER, max_iter=args.max_iter)
     with reporting(None if args.quiet else ProgressPrinter()):
         if not args.refine or args.no_verify:
-            return solve_gait(
-                robot, request, options, solver, warm_start=warm, verify=not args.no_verify
+            problem = build_gait(
+                robot, args.gait, args.actuation, args.speed, args.clearance, options
             )
+            return solve(problem, solver, warm_start=warm, verify=not args.no_verify)
+        request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
         return solve_resolved(robot, request, options, solver, warm_start=warm)
 
 

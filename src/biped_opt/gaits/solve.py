@@ -154,9 +154,9 @@ def solve(
     measure it (never raises because IPOPT did not converge).
 
     Args:
-        problem: from :func:`~biped_opt.gaits.builder.build_gait`; never rebuilt (a cold soft
-            start solves the rigid problem of the same stride and options first, for its
-            guess).
+        problem: from :func:`~biped_opt.gaits.builder.build_gait`; never rebuilt.  A cold soft
+            start first solves the rigid problem of the same stride and options and writes its
+            lifted solution into ``problem.nlp.guess``.
         solver: IPOPT options (default :data:`DEFAULT_SOLVER`).
         warm_start: an earlier result (e.g. a neighbouring speed) whose trajectories seed this
             problem (resampled by phase name when the meshes differ; a result of the other
@@ -165,9 +165,40 @@ def solve(
             defect on a finer grid (stored under ``meta["verification"]``).
 
     Returns:
-        The :class:`GaitResult`; ``result.status`` tells whether IPOPT converged.
+        The :class:`GaitResult`; ``result.status`` tells whether IPOPT converged.  Its
+        ``wall_time_s`` counts the build (``problem.build_time_s``) and this solve; the
+        verification comes after.
     """
-    return _solve(problem, solver, warm_start, verify, time.perf_counter(), problem.build_time_s)
+    t_start = time.perf_counter()
+    solver = solver or DEFAULT_SOLVER
+    seed = warm_start.solution if isinstance(warm_start, GaitResult) else warm_start
+    warm_started = seed is not None
+    if seed is not None:  # a result of the other actuation is lifted into this one's states
+        # None: written into problem.nlp.guess (same mesh)
+        seed = lift_across_actuations(problem, seed)
+    homotopy = None
+    stages: list[dict] = []
+    if not warm_started and problem.actuation is Actuation.SOFT:
+        homotopy = _rigid_seed(problem, solver)
+    if seed is not None and list(map(tuple, seed.signature)) == problem.nlp.signature():
+        # same layout (a neighbouring speed or clearance): primal and dual warm start
+        solution = staged_solve(problem, solver, warm_start=seed, stages=stages)
+    else:
+        solution = staged_solve(problem, solver, initial_guess=seed, stages=stages)
+    meta = describe_solution(problem, solution)
+    meta["robot_record"] = robot_record(problem.robot)
+    meta["build_time_s"] = problem.build_time_s
+    meta["wall_time_s"] = problem.build_time_s + (time.perf_counter() - t_start)
+    if homotopy is not None:
+        meta["homotopy"] = homotopy
+    meta["warm_started"] = warm_started
+    meta["stages"] = stages
+    switch = [st for st in stages if st["stage"] == "switch time result"]
+    meta["switch_time_gradient"] = switch[-1]["switch_gradient"] if switch else None
+    result = GaitResult.from_meta(meta, solution)
+    if verify and solution.success:
+        result.verification = verify_gait(problem, solution)
+    return result
 
 
 def solve_gait(
@@ -188,11 +219,10 @@ def solve_gait(
         solver, warm_start, verify: as for :func:`solve`.
     """
     request = request or GaitRequest()
-    t_start = time.perf_counter()
     gp = build_gait(
         robot, request.gait, request.actuation, request.speed, request.clearance, options
     )
-    return _solve(gp, solver, warm_start, verify, t_start, gp.build_time_s)
+    return solve(gp, solver, warm_start, verify)
 
 
 def _rigid_seed(gp: GaitProblem, solver: SolverOptions) -> dict:
@@ -211,43 +241,3 @@ def _rigid_seed(gp: GaitProblem, solver: SolverOptions) -> dict:
         "rigid_solve_time_s": rigid_sol.solve_time_s,
         "rigid_cot": float(rigid_sol.cost),
     }
-
-
-def _solve(
-    gp: GaitProblem,
-    solver: SolverOptions | None,
-    warm_start: GaitResult | Solution | None,
-    verify: bool,
-    t_start: float,
-    build_s: float,
-) -> GaitResult:
-    """:func:`solve` with the times of the build: started at ``t_start``
-    (``time.perf_counter()``), ``build_s`` [s] long."""
-    solver = solver or DEFAULT_SOLVER
-    seed = warm_start.solution if isinstance(warm_start, GaitResult) else warm_start
-    warm_started = seed is not None
-    if seed is not None:  # a result of the other actuation is lifted into this one's states
-        seed = lift_across_actuations(gp, seed)  # None: written into gp.nlp.guess (same mesh)
-    homotopy = None
-    stages: list[dict] = []
-    if not warm_started and gp.actuation is Actuation.SOFT:
-        homotopy = _rigid_seed(gp, solver)
-    if seed is not None and list(map(tuple, seed.signature)) == gp.nlp.signature():
-        # same layout (a neighbouring speed or clearance): primal and dual warm start
-        solution = staged_solve(gp, solver, warm_start=seed, stages=stages)
-    else:
-        solution = staged_solve(gp, solver, initial_guess=seed, stages=stages)
-    meta = describe_solution(gp, solution)
-    meta["robot_record"] = robot_record(gp.robot)
-    meta["build_time_s"] = build_s
-    meta["wall_time_s"] = time.perf_counter() - t_start
-    if homotopy is not None:
-        meta["homotopy"] = homotopy
-    meta["warm_started"] = warm_started
-    meta["stages"] = stages
-    switch = [st for st in stages if st["stage"] == "switch time result"]
-    meta["switch_time_gradient"] = switch[-1]["switch_gradient"] if switch else None
-    result = GaitResult.from_meta(meta, solution)
-    if verify and solution.success:
-        result.verification = verify_gait(gp, solution)
-    return result
