@@ -340,3 +340,48 @@ def test_first_and_last_crossing_rules():
     assert summarize(rows)["soft_cheaper_at_lowest_speed"] is False
     with pytest.raises(ProblemDefinitionError, match="first"):
         rigid_to_soft_speed(rows, rule="middle")
+
+
+def test_rows_that_fail_the_resimulation_checks_are_left_out():
+    """A converged case whose re-simulation drift or loop gap exceeds the verification limits
+    is not a gait of the robot: no curve, saving or transition speed may use it."""
+    from biped_opt.results.verification import DRIFT_LIMIT, LOOP_GAP_LIMIT
+    from biped_opt.study.analysis import fails_verification, usable
+
+    rows = []
+    for case in build_grid(["walk"], ["rigid", "soft"], [0.2, 0.4], [0.0]):
+        cot = 1.0 if case.actuation == "rigid" else 0.5
+        rec = _record(case, cot=cot)
+        rec["resim_drift_local"] = 0.1 * DRIFT_LIMIT
+        rec["loop_gap"] = 0.1 * LOOP_GAP_LIMIT
+        rows.append(rec)
+    table = Table.from_records(rows)
+    assert summarize(table)["verified"] == 4
+    assert max_walk_saving(table) == (pytest.approx(0.5), 0.2)
+
+    bad = [dict(r) for r in table.rows]
+    soft_02 = next(r for r in bad if r["actuation"] == "soft" and r["speed"] == 0.2)
+    soft_02["resim_drift_local"] = 2 * DRIFT_LIMIT
+    soft_04 = next(r for r in bad if r["actuation"] == "soft" and r["speed"] == 0.4)
+    soft_04["loop_gap"] = 2 * LOOP_GAP_LIMIT
+    assert fails_verification(soft_02) and fails_verification(soft_04)
+    assert not usable(soft_02) and not usable(soft_04)
+    assert best_cot(bad)[("walk", "soft")].speeds == []
+    assert max_walk_saving(bad) == (None, None)
+    summary = summarize(bad)
+    assert summary["converged"] == 4 and summary["verified"] == 2
+
+    # a row without the checks (an older table) is not judged
+    old = {k: v for k, v in soft_02.items() if k not in ("resim_drift_local", "loop_gap")}
+    assert usable(old) and not fails_verification(old)
+
+
+def test_table_keeps_the_resimulation_checks(tmp_path):
+    case = Case("walk", "soft", 0.3, 0.01)
+    rec = _record(case, cot=0.2)
+    rec.update(resim_drift_local=3.5e-4, loop_gap=2.5e-11)
+    table = Table.from_records([rec])
+    path = tmp_path / "summary.csv"
+    table.to_csv(path)
+    row = Table.from_csv(path).rows[0]
+    assert row["resim_drift_local"] == 3.5e-4 and row["loop_gap"] == 2.5e-11

@@ -1,7 +1,12 @@
 """Analysis of a study table, as in section 3.2 of the paper.
 
-Only rows whose status is converged (:func:`~biped_opt.vocabulary.is_converged`) and
-whose CoT is finite count.  Curves are piecewise linear in the speed between their samples.
+Only rows whose status is converged (:func:`~biped_opt.vocabulary.is_converged`), whose CoT
+is finite and which pass the re-simulation checks they carry (``resim_drift_local`` <=
+:data:`~biped_opt.results.verification.DRIFT_LIMIT`, ``loop_gap`` <=
+:data:`~biped_opt.results.verification.LOOP_GAP_LIMIT`; a row without them, e.g. of an older
+table, is not judged) count: a converged case that fails them is not a gait of the robot and
+is left out of every curve and headline number.  Curves are piecewise linear in the speed
+between their samples.
 
 - :func:`best_cot`: best CoT over the clearances f_h at each speed, per (gait, actuation)
   (Fig. 6 of the paper).
@@ -40,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_opt.errors import ProblemDefinitionError
+from biped_opt.results.verification import DRIFT_LIMIT, LOOP_GAP_LIMIT
 from biped_opt.study.crossing import first_crossing_speed, transition_speed
 from biped_opt.study.table import Table
 from biped_opt.vocabulary import Actuation, Gait, is_converged
@@ -88,20 +94,32 @@ def _as_rows(table: TableLike, robot: str | None) -> list[dict[str, Any]]:
     return rows
 
 
-def _usable(row: Mapping[str, Any]) -> bool:
-    cot = row.get("cot")
+def _number(x: Any) -> float | None:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        return None
+    return float(x)
+
+
+def fails_verification(row: Mapping[str, Any]) -> bool:
+    """Whether a row's re-simulation checks exceed their limits (drift > DRIFT_LIMIT or loop
+    gap > LOOP_GAP_LIMIT [m]); False when the row does not carry them."""
+    drift, gap = _number(row.get("resim_drift_local")), _number(row.get("loop_gap"))
+    return (drift is not None and drift > DRIFT_LIMIT) or (gap is not None and gap > LOOP_GAP_LIMIT)
+
+
+def usable(row: Mapping[str, Any]) -> bool:
+    """Whether a row counts: converged, finite CoT, re-simulation checks passed (or absent)."""
     return (
         is_converged(row.get("status"))
-        and isinstance(cot, (int, float))
-        and not isinstance(cot, bool)
-        and math.isfinite(cot)
+        and _number(row.get("cot")) is not None
+        and not fails_verification(row)
     )
 
 
 def _best_by_speed(rows: Iterable[Mapping[str, Any]], label: str) -> Curve:
     best: dict[float, Mapping[str, Any]] = {}
     for row in rows:
-        if not _usable(row):
+        if not usable(row):
             continue
         v = float(row["speed"])
         current = best.get(v)
@@ -231,7 +249,7 @@ def converged_speeds(
         {
             float(r["speed"])
             for r in rows
-            if r["gait"] == gait and r["actuation"] == actuation and _usable(r)
+            if r["gait"] == gait and r["actuation"] == actuation and usable(r)
         }
     )
 
@@ -244,7 +262,7 @@ def _by_clearance(rows: Iterable[Mapping[str, Any]]) -> dict[tuple, list[Mapping
     """Usable rows grouped by (gait, actuation, speed), each group by increasing clearance."""
     groups: dict[tuple, list[Mapping[str, Any]]] = {}
     for row in rows:
-        if _usable(row):
+        if usable(row):
             key = (row["gait"], row["actuation"], float(row["speed"]))
             groups.setdefault(key, []).append(row)
     return {k: sorted(g, key=lambda r: float(r["clearance"])) for k, g in sorted(groups.items())}
@@ -360,6 +378,7 @@ def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
         "soft_run_speeds": converged_speeds(rows, Gait.RUN, Actuation.SOFT),
         "cases": len(rows),
         "converged": sum(1 for r in rows if is_converged(r.get("status"))),
+        "verified": sum(1 for r in rows if usable(r)),
         "relaxation_tolerance": RELAXATION_TOLERANCE,
         "relaxation_violations": relaxation_violations(raw),
         "relaxation_repaired": changes,

@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from biped_opt.study.analysis import usable
 from biped_opt.study.gait_case import load_case_result
 from biped_opt.study.table import Table
 from biped_opt.viz.figures import (
@@ -25,7 +26,7 @@ from biped_opt.viz.figures import (
     plot_stance_leg_poses,
     save_figure,
 )
-from biped_opt.vocabulary import Actuation, Gait, is_converged
+from biped_opt.vocabulary import Actuation, Gait
 
 __all__ = ["FIGURES", "make_figures"]
 
@@ -48,18 +49,8 @@ def _figure(nrows: int, ncols: int, figsize: tuple[float, float]):
 
 
 def _converged(rows: Sequence[Mapping[str, Any]], **equal: Any) -> list[Mapping[str, Any]]:
-    out = []
-    for r in rows:
-        cot = r.get("cot")
-        if (
-            not is_converged(r.get("status"))
-            or not isinstance(cot, float)
-            or not math.isfinite(cot)
-        ):
-            continue
-        if all(r.get(k) == v for k, v in equal.items()):
-            out.append(r)
-    return out
+    """The rows that count (:func:`~biped_opt.study.analysis.usable`) with the given fields."""
+    return [r for r in rows if usable(r) and all(r.get(k) == v for k, v in equal.items())]
 
 
 def _rel(out: Path, paths: Sequence[Path]) -> list[str]:

@@ -14,9 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from biped_opt.gaits.builder import GaitOptions
+from biped_opt.results.verification import DRIFT_LIMIT, LOOP_GAP_LIMIT
+from biped_opt.study.analysis import usable
 from biped_opt.study.figures import FIGURES, make_figures
 from biped_opt.study.files import atomic_write_bytes
-from biped_opt.study.gait_case import DRIFT_LIMIT
 from biped_opt.study.headline import PAPER, fmt, headline_rows, pct
 from biped_opt.study.table import Table
 from biped_opt.vocabulary import Actuation, Gait, is_converged
@@ -186,6 +187,7 @@ def _grid_section(study: Mapping[str, Any]) -> Lines:
 
 def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
     n, n_ok = int(study.get("cases", len(table))), int(study.get("converged", 0))
+    n_used = int(study.get("verified", n_ok))
     lines = [
         "",
         "## Headline numbers beside the paper's",
@@ -202,17 +204,20 @@ def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
         lines.append(f"| {q} | {ours} | {paper} | {note} |")
     lines += [
         "",
-        f"**Converged: {n_ok} of {n} cases ({pct(n_ok / n if n else None)}).**",
+        f"**Converged: {n_ok} of {n} cases ({pct(n_ok / n if n else None)}); the numbers and "
+        f"curves use the {n_used} of them that pass the re-simulation checks (drift <= "
+        f"{DRIFT_LIMIT:g}, loop gap <= {LOOP_GAP_LIMIT:g} m).**",
         "",
-        "| gait | actuation | cases | converged |",
-        "| --- | --- | --- | --- |",
+        "| gait | actuation | cases | converged | used |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for g in (Gait.WALK, Gait.RUN):
         for a in (Actuation.RIGID, Actuation.SOFT):
             rows = [r for r in table.rows if r["gait"] == g and r["actuation"] == a]
             if rows:
                 ok = sum(1 for r in rows if is_converged(r["status"]))
-                lines.append(f"| {g} | {a} | {len(rows)} | {ok} |")
+                used = sum(1 for r in rows if usable(r))
+                lines.append(f"| {g} | {a} | {len(rows)} | {ok} | {used} |")
     saving = study.get("walk_saving") or []
     if saving:
         lines += ["", "Saving of soft over rigid walking (best over f_h):", ""]
@@ -269,7 +274,9 @@ def _consistency_section(study: Mapping[str, Any], records: Mapping[str, Mapping
     )
     lines.append("")
     if bad:
-        lines.append("Not dynamically consistent (treat their CoT with suspicion):")
+        lines.append(
+            "Not dynamically consistent (left out of the headline numbers, curves and figures):"
+        )
         lines.append("")
         for cid in bad:
             rec = records.get(cid, {})

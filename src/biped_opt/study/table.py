@@ -68,6 +68,8 @@ TRAILING_COLUMNS: tuple[str, ...] = (
     "solve_time_s",
     "warm_start_from",
     "cold_retry",
+    "resim_drift_local",
+    "loop_gap",
 )
 _FLOAT_COLUMNS = {
     "speed",
@@ -78,6 +80,8 @@ _FLOAT_COLUMNS = {
     "kzz_min",
     "kzz_max",
     "solve_time_s",
+    "resim_drift_local",
+    "loop_gap",
 }
 _INT_COLUMNS = {"iterations"}
 _BOOL_COLUMNS = {"cold_retry"}
@@ -158,6 +162,8 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
     ws = record.get("warm_start_from")
     row["warm_start_from"] = ws if isinstance(ws, str) else None
     row["cold_retry"] = bool(record.get("cold_retry", False))
+    row["resim_drift_local"] = _float_or_none(record.get("resim_drift_local"))
+    row["loop_gap"] = _float_or_none(record.get("loop_gap"))
     return row
 
 
