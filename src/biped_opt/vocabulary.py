@@ -106,6 +106,8 @@ class Status(Vocabulary):
     SEARCH_DIRECTION_TOO_SMALL = "search_direction_too_small"
     DIVERGING = "diverging"
     INVALID_NUMBER = "invalid_number"
+    STALLED = "stalled"
+    """Stopped by the stall rule of the solve (:class:`biped_opt.ocp.stall.StallRule`)."""
     FAILED = "failed"
 
     @classmethod

@@ -22,6 +22,7 @@ from biped_opt.gaits.guess import lift_across_actuations, soft_guess_from_rigid
 from biped_opt.gaits.verify import verify_gait
 from biped_opt.ocp import Solution, SolverOptions
 from biped_opt.ocp import staged as ocp_staged
+from biped_opt.ocp.stall import StallRule
 from biped_opt.results import GaitResult
 from biped_opt.results.robot import robot_record
 from biped_opt.vocabulary import Actuation, Gait
@@ -60,6 +61,7 @@ DEFAULT_SOLVER = SolverOptions(
     acceptable_tol=1e-4,
     constraint_scaling=True,
     mu_strategy="adaptive",
+    stall=StallRule(window=150, objective_rtol=1e-3),
 )
 """IPOPT settings of gait solves: row-equilibrated constraints (rigid walk (10, 4): 57 instead of
 85 iterations).  The objective is not scaled: with IPOPT's ``obj_scaling_factor`` = 100 the soft
@@ -67,7 +69,16 @@ walk (24, 8) stalls at a constraint violation of 1e-6 (MAX_ITER), unscaled it is
 iterations.  The barrier parameter follows IPOPT's adaptive strategy: on the standard points at
 0.4 m/s the monotone strategy needed 81 (rigid walk), 285 to 1500 (soft walk fixed-k stage,
 depending on round-off: it stalls with line-search step sizes near 5e-4 at mu = 1e-7) and 1447
-(rigid run) iterations, the adaptive one 79, 102 and about 400."""
+(rigid run) iterations, the adaptive one 79, 102 and about 400.
+
+A call that stalls (objective within 0.1 % over 150 iterations while the constraint violation
+does not halve, :class:`~biped_opt.ocp.stall.StallRule`) is stopped and counts as failed, so
+the staged solve moves on to its retry.  On the soft run at 0.4 m/s, f_h 0.01 m, the adaptive
+"stiffness released" stage sits at mu = 1e-11 with line-search cutbacks and watchdog steps, the
+objective within 0.03 % from iteration 60 to its cap of 600; the rule stops it at iteration 215
+and the monotone retry gives the same gait as before.  No converging call of the four standard
+points has such a stretch (the longest, the soft run's 595-iteration fixed-k stage, still
+lowers its objective by 0.4 % per 150 iterations when it ends)."""
 
 ADAPTIVE_ATTEMPT_ITERATIONS = 600
 """Iteration cap of a stage's first attempt with the adaptive barrier strategy when a monotone

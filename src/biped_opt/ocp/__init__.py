@@ -34,6 +34,7 @@ from biped_opt.ocp.solver import (
     solve,
     solver_setup,
 )
+from biped_opt.ocp.stall import StallRule
 from biped_opt.ocp.transcription import NLP, Block, ConstraintBlock, VariableBlock, transcribe
 
 __all__ = [
@@ -59,6 +60,7 @@ __all__ = [
     "Scheme",
     "Solution",
     "SolverOptions",
+    "StallRule",
     "Status",
     "TimeOutOfRangeError",
     "Timings",

@@ -17,6 +17,7 @@ from typing import Any, Literal, get_args
 
 from biped_opt.errors import SolverError
 from biped_opt.ocp.codegen import CC_ENV, COMPILE_ENV
+from biped_opt.ocp.stall import StallRule
 
 __all__ = [
     "ALPHA_FOR_Y",
@@ -122,6 +123,9 @@ class SolverOptions:
     ``cc``, else ``gcc`` on PATH."""
     constraint_scaling: bool = False
     objective_scaling: float = 1.0
+    stall: StallRule | None = None
+    """Stop a call that has stopped making progress (:class:`~biped_opt.ocp.stall.StallRule`;
+    its status is then ``stalled``); None: run to IPOPT's own termination."""
     extra: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
@@ -130,6 +134,8 @@ class SolverOptions:
         _check_choice("alpha_for_y", self.alpha_for_y, ALPHA_FOR_Y)
         _check_choice("derivatives", self.derivatives, DERIVATIVES)
         _check_choice("compile", self.compile, COMPILE_MODES)
+        if self.stall is not None and not isinstance(self.stall, StallRule):
+            raise SolverError(f"stall must be a StallRule or None, got {self.stall!r}")
         if not isinstance(self.hessian, Hessian):
             raise SolverError(
                 f"hessian must be a Hessian member ({[h.name for h in Hessian]}),"

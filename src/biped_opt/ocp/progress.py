@@ -1,8 +1,10 @@
 """Progress lines of IPOPT solves: stage, iteration, objective, constraint violation.
 
 Every solver made by :func:`biped_opt.ocp.solve` carries an IPOPT iteration callback (a
-``casadi.Callback`` given as nlpsol's ``iteration_callback``, one per problem size).  It does
-nothing unless a :class:`ProgressPrinter` is active in the calling thread::
+``casadi.Callback`` given as nlpsol's ``iteration_callback``, one per problem size).  It records
+each iterate's objective and constraint violation in the call's :class:`Observation` (where a
+:class:`~biped_opt.ocp.stall.StallRule` may stop the call) and prints them when a
+:class:`ProgressPrinter` is active in the calling thread::
 
     with reporting(ProgressPrinter()):        # lines on stderr, at most one a second
         solve_gait(robot, request)
@@ -26,7 +28,9 @@ from typing import TextIO
 import casadi as ca
 import numpy as np
 
-__all__ = ["ProgressPrinter", "iteration_callback", "note", "observing", "reporting"]
+from biped_opt.ocp.stall import StallRule
+
+__all__ = ["Observation", "ProgressPrinter", "iteration_callback", "note", "observing", "reporting"]
 
 
 class ProgressPrinter:
@@ -77,17 +81,29 @@ class ProgressPrinter:
 
 
 @dataclass
-class _Observation:
-    """Bounds of the running IPOPT call, to measure the violation of an iterate."""
+class Observation:
+    """One running IPOPT call: its bounds (to measure the violation of an iterate), the
+    history of its iterates and, with a stall rule, whether it asked IPOPT to stop.
+
+    Attributes:
+        objective, violation: f and the largest constraint violation (unscaled) of each
+            iterate seen so far, oldest first.
+        stalled: the call was stopped by ``stall`` (:class:`~biped_opt.ocp.stall.StallRule`).
+    """
 
     lbx: np.ndarray
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
     scale: np.ndarray
+    stall: StallRule | None = None
     iteration: int = field(default=0)
+    objective: list[float] = field(default_factory=list)
+    violation: list[float] = field(default_factory=list)
+    stalled: bool = False
 
-    def violation(self, x: np.ndarray, g: np.ndarray) -> float:
+    def measure(self, x: np.ndarray, g: np.ndarray) -> float:
+        """The largest violation of the bounds on x and on the unscaled g of an iterate."""
         gs = g / self.scale
         parts = [self.lbx - x, x - self.ubx, self.lbg - gs, gs - self.ubg, np.zeros(1)]
         return float(max(np.max(p) for p in parts if p.size))
@@ -96,7 +112,7 @@ class _Observation:
 class _State(threading.local):
     def __init__(self) -> None:
         self.printer: ProgressPrinter | None = None
-        self.observation: _Observation | None = None
+        self.observation: Observation | None = None
 
 
 _STATE = _State()
@@ -120,27 +136,31 @@ def note(text: str) -> None:
 
 
 @contextlib.contextmanager
-def observing(label: str, lbx, ubx, lbg, ubg, scale) -> Iterator[None]:
-    """Around one IPOPT call: a new stage of the active printer (none: does nothing).
+def observing(
+    label: str, lbx, ubx, lbg, ubg, scale, stall: StallRule | None = None
+) -> Iterator[Observation]:
+    """Around one IPOPT call: a new stage of the active printer (if any) and the call's
+    :class:`Observation` (its iterate history, and a stop when ``stall`` says it stalled).
 
     ``lbg``/``ubg`` are the unscaled constraint bounds and ``scale`` the row scaling of the g
     the solver sees (``g_solver = scale * g``)."""
     printer = _STATE.printer
-    if printer is None:
-        yield
-        return
-    printer.start(label)
-    _STATE.observation = _Observation(
-        *(np.asarray(a, dtype=float).reshape(-1) for a in (lbx, ubx, lbg, ubg, scale))
-    )
+    if printer is not None:
+        printer.start(label)
+    arrays = (np.asarray(a, dtype=float).reshape(-1) for a in (lbx, ubx, lbg, ubg, scale))
+    observation = Observation(*arrays, stall=stall)
+    previous = _STATE.observation
+    _STATE.observation = observation
     try:
-        yield
+        yield observation
     finally:
-        _STATE.observation = None
+        _STATE.observation = previous
 
 
 class _IterationCallback(ca.Callback):
-    """nlpsol iteration callback: forwards (iteration, f, violation) to the active printer."""
+    """nlpsol iteration callback: records (f, violation) in the running :class:`Observation`,
+    forwards them to the active printer and asks IPOPT to stop (returns 1) when the
+    observation's stall rule says so."""
 
     def __init__(self, n_x: int, n_g: int, n_p: int) -> None:
         ca.Callback.__init__(self)
@@ -164,13 +184,21 @@ class _IterationCallback(ca.Callback):
 
     def eval(self, arg):
         printer, obs = _STATE.printer, _STATE.observation
-        if printer is not None and obs is not None:
-            names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
-            values = dict(zip(names, arg, strict=True))
-            x = np.asarray(values["x"], dtype=float).reshape(-1)
-            g = np.asarray(values["g"], dtype=float).reshape(-1)
-            printer.iteration(obs.iteration, float(values["f"]), obs.violation(x, g))
-            obs.iteration += 1
+        if obs is None:
+            return [0]
+        names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
+        values = dict(zip(names, arg, strict=True))
+        x = np.asarray(values["x"], dtype=float).reshape(-1)
+        g = np.asarray(values["g"], dtype=float).reshape(-1)
+        f, violation = float(values["f"]), obs.measure(x, g)
+        obs.objective.append(f)
+        obs.violation.append(violation)
+        if printer is not None:
+            printer.iteration(obs.iteration, f, violation)
+        obs.iteration += 1
+        if obs.stall is not None and obs.stall.stalled(obs.objective, obs.violation):
+            obs.stalled = True
+            return [1]
         return [0]
 
 

@@ -268,8 +268,9 @@ def solve(
         args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0) / scale)
     t0 = time.perf_counter()
     label = f"{'warm' if warm else 'cold'}, {options.mu_strategy}"
+    bounds = (nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg, scale)
     try:
-        with progress.observing(label, nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg, scale):
+        with progress.observing(label, *bounds, stall=options.stall) as observation:
             res = solver(**args)
     except RuntimeError as exc:  # evaluation error inside the solve: report, do not raise
         timings = Timings(t_wall_total=time.perf_counter() - t0, solver_setup=setup)
@@ -279,12 +280,16 @@ def solve(
     rs = str(st.get("return_status", "unknown"))
     if rs in ("Invalid_Option", "Invalid_Problem_Definition"):
         raise SolverError(f"IPOPT refused to run ({rs}); check SolverOptions {options}")
+    status = Status.from_ipopt(rs)
+    if observation.stalled and rs == "User_Requested_Stop":
+        status = Status.STALLED
+        rs = f"{rs} (stalled: {options.stall})"
     return _solution(
         nlp,
         np.asarray(res["x"], dtype=float).reshape(-1),
         np.asarray(res["lam_x"], dtype=float).reshape(-1),
         np.asarray(res["lam_g"], dtype=float).reshape(-1) * scale,
-        Status.from_ipopt(rs),
+        status,
         rs,
         int(st.get("iter_count", 0)),
         _timings(st, wall, setup),
