@@ -111,3 +111,15 @@ def test_stage_solver_options_retry_only_for_the_adaptive_strategy():
     assert first.max_iter == 50 and retry.mu_strategy == "monotone"
     assert retry.alpha_for_y == settings.retry_alpha_for_y and retry.max_iter == 2000
     assert ocp_staged.stage_solver_options(OPTS) == (OPTS, None)
+
+
+def test_the_stall_rule_applies_to_first_attempts_only():
+    from biped_opt.ocp.stall import StallRule
+
+    rule = StallRule(window=50)
+    first, retry = ocp_staged.stage_solver_options(
+        SolverOptions(mu_strategy="adaptive", stall=rule)
+    )
+    assert first.stall == rule and retry is not None and retry.stall is None
+    only, none = ocp_staged.stage_solver_options(SolverOptions(mu_strategy="monotone", stall=rule))
+    assert none is None and only.stall is None

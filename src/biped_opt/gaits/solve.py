@@ -71,14 +71,15 @@ iterations.  The barrier parameter follows IPOPT's adaptive strategy: on the sta
 depending on round-off: it stalls with line-search step sizes near 5e-4 at mu = 1e-7) and 1447
 (rigid run) iterations, the adaptive one 79, 102 and about 400.
 
-A call that stalls (objective within 0.1 % over 150 iterations while the constraint violation
-does not halve, :class:`~biped_opt.ocp.stall.StallRule`) is stopped and counts as failed, so
-the staged solve moves on to its retry.  On the soft run at 0.4 m/s, f_h 0.01 m, the adaptive
-"stiffness released" stage sits at mu = 1e-11 with line-search cutbacks and watchdog steps, the
-objective within 0.03 % from iteration 60 to its cap of 600; the rule stops it at iteration 215
-and the monotone retry gives the same gait as before.  No converging call of the four standard
-points has such a stretch (the longest, the soft run's 595-iteration fixed-k stage, still
-lowers its objective by 0.4 % per 150 iterations when it ends)."""
+A first attempt that stalls (objective within 0.1 % over 150 iterations while the constraint
+violation does not halve, :class:`~biped_opt.ocp.stall.StallRule`) is stopped and its stage
+moves on to the monotone retry, which runs without the rule
+(:func:`~biped_opt.ocp.staged.stage_solver_options`).  On the soft run at 0.4 m/s, f_h 0.01 m,
+the adaptive "stiffness released" attempt sits at mu = 1e-11 with line-search cutbacks and
+watchdog steps, its objective within 0.03 % from iteration 60 to its cap of 600; the rule stops
+it at iteration 215 and the retry gives the same gait as before.  The retry itself must not
+carry the rule: it reaches the acceptable level after 201 iterations with its objective within
+0.1 % for more than 150 of them."""
 
 ADAPTIVE_ATTEMPT_ITERATIONS = 600
 """Iteration cap of a stage's first attempt with the adaptive barrier strategy when a monotone

@@ -56,15 +56,20 @@ def stage_solver_options(
     solver: SolverOptions, settings: StagedSettings | None = None
 ) -> tuple[SolverOptions, SolverOptions | None]:
     """The IPOPT options of a stage's first attempt and of its retry (None: no retry, the
-    strategy is not adaptive)."""
+    strategy is not adaptive).
+
+    The stall rule of ``solver`` (:attr:`SolverOptions.stall`) applies to the first attempt
+    only, the one a retry follows; the retry, and a stage without one, run to IPOPT's own
+    termination (a stalled call counts as failed, and a last attempt that might still reach the
+    acceptable level is not cut short)."""
     settings = settings or StagedSettings()
     if solver.mu_strategy != "adaptive":
-        return solver, None
+        return dataclass_replace(solver, stall=None), None
     first = dataclass_replace(
         solver, max_iter=min(int(solver.max_iter), int(settings.attempt_iterations))
     )
     retry = dataclass_replace(
-        solver, mu_strategy="monotone", alpha_for_y=settings.retry_alpha_for_y
+        solver, mu_strategy="monotone", alpha_for_y=settings.retry_alpha_for_y, stall=None
     )
     return first, retry
 
