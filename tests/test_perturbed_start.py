@@ -1,0 +1,63 @@
+"""The standard walking points converge to the same optimum from a slightly perturbed start.
+
+Which IPOPT path a solve takes can hinge on round-off (another backend, another BLAS thread
+count); a method that converges only on one path is not robust.  Here every problem the solve
+builds (the rigid seed of a soft gait too) gets its initial guess multiplied entrywise by
+``1 + 1e-6 n`` with n standard normal from a fixed seed; the solve must end optimal, with a
+cost within 1e-4 relative of the unperturbed solve (another local optimum would differ by far
+more) and a verified gait.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from biped_opt.gaits import solve as gait_solve
+from biped_opt.gaits.builder import build_gait
+from biped_opt.model import load_robot
+from biped_opt.results.verification import DRIFT_LIMIT
+from biped_opt.vocabulary import Status
+
+pytestmark = pytest.mark.slow
+
+PERTURBATION = 1e-6
+"""Relative size of the perturbation of the initial guess [-]."""
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("softlegs")
+
+
+def _solve(robot, gait, actuation, seed=None, monkeypatch=None):
+    if seed is not None:
+        rng = np.random.default_rng(seed)
+
+        def perturbed_build(*args, **kwargs):
+            problem = build_gait(*args, **kwargs)
+            g = problem.nlp.guess
+            g *= 1.0 + PERTURBATION * rng.standard_normal(g.shape)
+            return problem
+
+        monkeypatch.setattr(gait_solve, "build_gait", perturbed_build)
+    problem = gait_solve.build_gait(robot, gait, actuation, 0.4, 0.01)
+    return gait_solve.solve(problem)
+
+
+@pytest.fixture(scope="module")
+def unperturbed(robot):
+    return {act: _solve(robot, "walk", act) for act in ("rigid", "soft")}
+
+
+@pytest.mark.parametrize(
+    ("actuation", "seed"), [("rigid", 11), ("rigid", 12), ("soft", 21), ("soft", 22)]
+)
+def test_walk_converges_from_a_perturbed_start(robot, unperturbed, actuation, seed, monkeypatch):
+    ref = unperturbed[actuation]
+    assert ref.status is Status.OPTIMAL, ref.meta["stages"]
+    r = _solve(robot, "walk", actuation, seed, monkeypatch)
+    assert r.status is Status.OPTIMAL, r.meta["stages"]
+    assert r.solution.cost == pytest.approx(ref.solution.cost, rel=1e-4)
+    assert r.verification is not None and r.verification.resim_drift_local <= DRIFT_LIMIT
+    assert r.verification.loops_closed
