@@ -3,7 +3,8 @@
 Most tests use a fake solver with local optima ("basins"): a cold start lands in the basin the
 test assigns to the case, a warm start in the basin of the result it starts from, and the CoT
 is the case's base cost times the basin's factor.  Basin "C" is cheaper but fails the
-re-simulation check.  One test solves a small study of the point-foot robot for real.
+re-simulation check.  A cold start with another stiffness guess (soft cases) lands in "B".
+One test solves a small study of the point-foot robot for real.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from biped_opt.study.multistart import (
     multistart_summary,
     run_multistart,
 )
+from biped_opt.study.starts import SOFT_STIFFNESS_GUESSES, ColdStart
 from biped_opt.study.sweep import CaseResult, PayloadIO, case_path, run_sweep
 
 FACTOR = {"A": 1.0, "B": 0.8, "C": 0.5}
@@ -474,3 +476,59 @@ def test_report_section_lists_gains_and_violations_before_and_after(tmp_path):
     assert "| walk | rigid | 0.4 | 0 -> 0.01 | 1.4 | 1.12 | 20.0 % |" in after
     assert "None." in before.split("Violations of the continuation sweep's table:")[1]
     assert "1 values changed" in after
+
+
+# ------------------------------------------------------------------- cold starts of soft cases
+
+
+@dataclass
+class StiffnessBasinSolver(BasinSolver):
+    """As BasinSolver; a cold start with a stiffness guess lands in basin B (cheaper)."""
+
+    def __call__(self, case: Case, warm) -> CaseResult:
+        if isinstance(warm, ColdStart):
+            log = Path(self.log)
+            with log.open("a") as fh:
+                fh.write(json.dumps([case.id, warm.label]) + "\n")
+            assert dict(warm.overrides) == {"stiffness_guess": SOFT_STIFFNESS_GUESSES[0]}
+            cot = (1.0 + case.speed) * FACTOR["B"]
+            record = {"status": "optimal", "cot": cot, "resim_drift_local": DRIFT["B"]}
+            return CaseResult(record, FakeResult(dict(record, case_id=case.id, basin="B")))
+        return super().__call__(case, warm)
+
+
+def test_soft_cases_get_cold_starts_with_other_stiffness_guesses(tmp_path):
+    soft = build_grid(gaits=["walk"], actuations=["soft"], speeds=[0.2, 0.3], clearances=[0])
+    starts = candidate_starts(soft[0], soft)
+    labels = [f"cold k0={k:g}" for k in SOFT_STIFFNESS_GUESSES]
+    assert [o for o, _ in starts] == ["cold", *labels, "speed 0.3"]
+    assert all(isinstance(n, ColdStart) and n.label == o for o, n in starts[1 : 1 + len(labels)])
+    assert not any(isinstance(n, ColdStart) for _, n in candidate_starts(CASES[0], CASES))
+
+    solver = StiffnessBasinSolver(str(tmp_path / "calls.log"))
+    run_sweep(soft, solver, tmp_path, workers=1, progress=False, payload_io=FAKE_PAYLOAD)
+    run_multistart(soft, solver, tmp_path, rounds=2, workers=1, load_result=load_fake)
+    for case in soft:
+        rec = json.loads(case_path(tmp_path, case).read_text())
+        assert rec["multistart_origin"] == labels[0] and rec["warm_start_from"] is None
+        assert rec["cot"] == pytest.approx((1.0 + case.speed) * FACTOR["B"])
+    calls = (tmp_path / "calls.log").read_text().splitlines()
+    run_multistart(soft, solver, tmp_path, rounds=2, workers=1, load_result=load_fake)
+    assert (tmp_path / "calls.log").read_text().splitlines() == calls  # nothing solved again
+
+
+def test_solve_case_applies_the_cold_start_overrides(monkeypatch):
+    from biped_opt.study import gait_case
+
+    seen = {}
+
+    def fake_solve(robot, request, options, solver, warm_start=None, verify=True):
+        seen.update(options=options, warm_start=warm_start)
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(gait_case, "solve_gait", fake_solve)
+    monkeypatch.setattr(gait_case, "load_study_robot", lambda name, settings: None)
+    start = ColdStart("cold k0=5", (("stiffness_guess", 5.0),))
+    with pytest.raises(RuntimeError, match="stop here"):
+        gait_case.solve_case(Case("walk", "soft", 0.3, 0.0), start, StudySettings(refine=False))
+    assert seen["options"].stiffness_guess == 5.0 and seen["warm_start"] is None

@@ -36,6 +36,7 @@ __all__ = [
     "GAIT_PAYLOAD",
     "RESULTS_DIR",
     "CaseSolver",
+    "ColdStart",
     "case_record",
     "load_case_result",
     "result_dir",
@@ -101,13 +102,32 @@ def case_record(meta: Mapping[str, Any]) -> dict[str, Any]:
     return record
 
 
+@dataclass(frozen=True)
+class ColdStart:
+    """A start from the default initial guess with some gait options changed (no neighbour).
+
+    Attributes:
+        label: the start's origin in the case record (also its key), e.g. ``"cold k0=5"``.
+        overrides: ``(GaitOptions field, value)`` pairs applied to the study's gait options.
+    """
+
+    label: str
+    overrides: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def id(self) -> str:
+        """The start's source in the record (the label: there is no neighbouring case)."""
+        return self.label
+
+
 def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = None) -> CaseResult:
     """Solve one case of the study with :func:`biped_opt.gaits.solve.solve_gait`.
 
     Args:
         case: the case (gait, actuation, speed [m/s], clearance f_h [m], robot).
-        warm_start: the predecessor's :class:`~biped_opt.results.GaitResult` (or None: the
-            default initial guess; soft gaits are then seeded by the rigid gait).
+        warm_start: the predecessor's :class:`~biped_opt.results.GaitResult`, None (the
+            default initial guess; soft gaits are then seeded by the rigid gait) or a
+            :class:`ColdStart` (the default guess with its gait options changed).
         settings: solve settings (default :class:`StudySettings`).
 
     Returns:
@@ -117,6 +137,8 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
     settings = settings or StudySettings()
     robot = load_study_robot(case.robot, settings)
     options = settings.gait_options()
+    if isinstance(warm_start, ColdStart):
+        options = replace(options, **dict(warm_start.overrides))
     solver = replace(DEFAULT_SOLVER, max_iter=int(settings.max_iter))
     seed = warm_start if isinstance(warm_start, GaitResult) else None
     request = GaitRequest(case.gait, case.actuation, case.speed, case.clearance)

@@ -18,7 +18,7 @@ from typing import Any
 from biped_opt.study.case_files import case_path
 from biped_opt.study.chain import CaseResult, error_status
 from biped_opt.study.files import fsync_dir, read_record
-from biped_opt.study.gait_case import RESULTS_DIR
+from biped_opt.study.gait_case import RESULTS_DIR, ColdStart
 from biped_opt.study.grid import Case
 from biped_opt.study.starts import (
     CHAIN,
@@ -107,6 +107,8 @@ def _source(task: CaseTask, neighbour: Case | None) -> tuple[str | None, Path | 
     (yet), so the start waits for a later round."""
     if neighbour is None:
         return COLD, None
+    if isinstance(neighbour, ColdStart):
+        return neighbour.label, None
     path = case_path(task.out_dir, neighbour)
     if not path.exists():
         return None, None
@@ -187,7 +189,7 @@ def _adopt(record: dict[str, Any], new: Mapping[str, Any], i: int, neighbour) ->
     out = {k: chain[k] for k in _CASE_KEYS if k in chain}
     out.update((k, v) for k, v in new.items() if k != "start_wall_time_s")
     out.update(
-        warm_start_from=neighbour.id if neighbour is not None else None,
+        warm_start_from=neighbour.id if isinstance(neighbour, Case) else None,
         cold_retry=False,
         multistart_origin=record["starts"][i]["origin"],
         chain_record=chain,
@@ -219,7 +221,7 @@ def _run_start(task: CaseTask, record: dict[str, Any], origin: str, neighbour) -
     if i is None:
         return record, False
     entry = record["starts"][i]
-    warm = None
+    warm = neighbour if isinstance(neighbour, ColdStart) else None  # solve_case reads it
     try:
         if folder is not None:
             warm = task.load_result(folder)

@@ -12,13 +12,15 @@ from typing import Any
 
 from biped_opt.study.case_files import case_path
 from biped_opt.study.files import atomic_write_bytes
-from biped_opt.study.gait_case import DRIFT_LIMIT, RESULTS_DIR
+from biped_opt.study.gait_case import DRIFT_LIMIT, RESULTS_DIR, ColdStart
 from biped_opt.study.grid import Case
 from biped_opt.vocabulary import is_converged
 
 __all__ = [
     "CHAIN",
     "COLD",
+    "SOFT_STIFFNESS_GUESSES",
+    "ColdStart",
     "DRIFT_LIMIT",
     "MAX_INTERRUPTIONS",
     "STARTED",
@@ -45,6 +47,15 @@ COLD = "cold"
 STARTED = "started"
 
 
+SOFT_STIFFNESS_GUESSES: tuple[float, ...] = (5.0,)
+"""Stiffness guesses k0 [N m/rad] of the extra cold starts of a soft case (the value the rigid
+seed is lifted with, :attr:`~biped_opt.gaits.options.GaitOptions.stiffness_guess`; the default
+start uses the options' own guess, 20).  Which local optimum a soft solve reaches depends on
+k0: on the standard soft walk (0.4 m/s, f_h 0.01 m) k0 = 3, 10, 20 and 40 end at CoT 0.1821
+(from 10 on the guess is clipped to the hip's stiffness cap of the mesh, so 10, 20 and 40 are
+the same solve), k0 = 5 at 0.1480."""
+
+
 def finite(x: Any) -> float | None:
     """``x`` as a float when it is a finite number (not a bool), else None."""
     if isinstance(x, bool) or not isinstance(x, (int, float)):
@@ -65,18 +76,25 @@ def is_verified(record: Mapping[str, Any]) -> bool:
     )
 
 
-def candidate_starts(case: Case, cases: Iterable[Case]) -> list[tuple[str, Case | None]]:
-    """The starts of a case: ``[(origin, neighbour case or None), ...]``.
+def candidate_starts(
+    case: Case, cases: Iterable[Case]
+) -> list[tuple[str, Case | ColdStart | None]]:
+    """The starts of a case: ``[(origin, neighbour case, ColdStart or None), ...]``.
 
-    Cold first, then the previous and next speed [m/s] of the same (robot, gait, actuation,
-    clearance), then the next looser and next stricter clearance f_h [m] of the same (robot,
-    gait, actuation, speed), each when present in ``cases``.
+    Cold first (None), for a soft case the cold starts of :data:`SOFT_STIFFNESS_GUESSES`, then
+    the previous and next speed [m/s] of the same (robot, gait, actuation, clearance), then the
+    next looser and next stricter clearance f_h [m] of the same (robot, gait, actuation,
+    speed), each when present in ``cases``.
     """
     pool = list(cases)
     same = [
         c for c in pool if (c.robot, c.gait, c.actuation) == (case.robot, case.gait, case.actuation)
     ]
-    starts: list[tuple[str, Case | None]] = [(COLD, None)]
+    starts: list[tuple[str, Case | ColdStart | None]] = [(COLD, None)]
+    if case.actuation == "soft":
+        for k in SOFT_STIFFNESS_GUESSES:
+            label = f"{COLD} k0={k:g}"
+            starts.append((label, ColdStart(label, (("stiffness_guess", float(k)),))))
     by_speed = sorted((c for c in same if c.clearance == case.clearance), key=lambda c: c.speed)
     by_clear = sorted((c for c in same if c.speed == case.speed), key=lambda c: c.clearance)
     for label, line, value in (
