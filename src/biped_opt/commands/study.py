@@ -23,20 +23,20 @@ Outputs in DIR:
   summary.csv        one row per case: status, CoT, stiffness per joint, K_zz, iterations, time
   study.json         v_wr_rigid, v_wr_soft, v_rs [m/s or null], max_walk_saving [0-1],
                      max_walk_saving_speed [m/s], rigid_run_speeds, soft_run_speeds, cases,
-                     converged, relaxation_violations, multistart, wall_time_s,
-                     figures, ...
+                     converged, verified (cases the numbers use), relaxation_violations,
+                     multistart, wall_time_s, figures, ...
   figures/           Figs. 4-8 of the paper as PNG and PDF, each when its data exist
   REPORT.md          our numbers beside the paper's, convergence, differences explained
   results/<case id>/ each solved gait (result.json + result.npz; `biped-opt play` reads it)
 
 Multi-start (--multistart [--rounds N]): after the sweep, every case is solved again from
-several starts: cold (a soft case also cold with a stiffness guess of 5 N m/rad), warm from
-both speed neighbours and warm from the next looser and stricter clearance; each keeps its cheapest verified optimum (converged, re-simulation drift within the
-limit), and its record lists every start (origin, status, CoT, verified, gain over the chain).
-Passes repeat, at most N times (default 2), until one improves no case.  Resumable like the
-sweep: on a finished folder it polishes only (tried starts are not solved again).  study.json
-and REPORT.md list the relaxation violations (a stricter f_h cheaper than a looser one by more
-than 1 %) before and after.
+several starts: cold (a soft case also cold with a stiffness guess of 5 N m/rad), warm from both
+speed neighbours and warm from the next looser and stricter clearance; each keeps its cheapest
+verified optimum (converged, re-simulation drift within the limit), and its record lists every
+start (origin, status, CoT, verified, gain over the chain).  Passes repeat, at most N times
+(default 2), until one improves no case.  Resumable like the sweep: on a finished folder it
+polishes only (tried starts are not solved again).  study.json and REPORT.md list the relaxation
+violations (a stricter f_h cheaper than a looser one by more than 1 %) before and after.
 
 Sensitivity (--sensitivity [--variants NAME ...]): solve the grid once per modelling variant,
 each changing one choice the paper does not state from the default: default, armature (rigid

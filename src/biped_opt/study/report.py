@@ -20,7 +20,7 @@ from biped_opt.study.figures import FIGURES, make_figures
 from biped_opt.study.files import atomic_write_bytes
 from biped_opt.study.headline import PAPER, fmt, headline_rows, pct
 from biped_opt.study.table import Table
-from biped_opt.vocabulary import Actuation, Gait, is_converged
+from biped_opt.vocabulary import Actuation, Gait, Status, is_converged
 
 __all__ = ["FIGURES", "PAPER", "make_figures", "write_report"]
 
@@ -208,8 +208,8 @@ def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
         f"curves use the {n_used} of them that pass the re-simulation checks (drift <= "
         f"{DRIFT_LIMIT:g}, loop gap <= {LOOP_GAP_LIMIT:g} m).**",
         "",
-        "| gait | actuation | cases | converged | used |",
-        "| --- | --- | --- | --- | --- |",
+        "| gait | actuation | cases | converged | of them acceptable | used |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     for g in (Gait.WALK, Gait.RUN):
         for a in (Actuation.RIGID, Actuation.SOFT):
@@ -217,7 +217,8 @@ def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
             if rows:
                 ok = sum(1 for r in rows if is_converged(r["status"]))
                 used = sum(1 for r in rows if usable(r))
-                lines.append(f"| {g} | {a} | {len(rows)} | {ok} | {used} |")
+                acc = sum(1 for r in rows if r["status"] == Status.ACCEPTABLE)
+                lines.append(f"| {g} | {a} | {len(rows)} | {ok} | {acc} | {used} |")
     saving = study.get("walk_saving") or []
     if saving:
         lines += ["", "Saving of soft over rigid walking (best over f_h):", ""]
