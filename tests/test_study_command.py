@@ -19,6 +19,7 @@ import pytest
 
 from biped_opt import load_robot
 from biped_opt.cli import main
+from biped_opt.errors import ProblemDefinitionError
 from biped_opt.study import Case, StudySettings, load_case_result, run_study
 from biped_opt.study.report import PAPER
 from biped_opt.study.sweep import case_path
@@ -235,3 +236,17 @@ def test_figures_from_a_synthetic_soft_table(tmp_path):
         assert (tmp_path / "figures" / f"{stem}.png").is_file(), figs[stem]
     assert figs["fig5_cot_walk"]["note"] is None and figs["fig6_best_cot"]["note"] is None
     assert "f_h = 0.02 m" in figs["fig7_kzz"]["note"]
+
+
+def test_a_folder_written_before_a_setting_existed_resumes(tmp_path):
+    """settings.json without a later setting holds that setting's default: same settings."""
+    from biped_opt.study.runner import _check_settings_file
+    from biped_opt.study.settings import SETTINGS_FILE
+
+    settings = StudySettings(intervals=(10, 4))
+    old = settings.to_dict()
+    del old["foot_length_scale"]
+    (tmp_path / SETTINGS_FILE).write_text(json.dumps(old))
+    _check_settings_file(tmp_path, settings)  # no error
+    with pytest.raises(ProblemDefinitionError, match="foot_length_scale"):
+        _check_settings_file(tmp_path, StudySettings(intervals=(10, 4), foot_length_scale=0.8))

@@ -49,9 +49,7 @@ def test_each_variant_changes_one_choice_of_the_default():
         key = tuple(variant.overrides.items())
         assert key not in seen
         seen.add(key)
-    assert {"rotor_inertia", "velocity_limit", "min_phase_fraction"} == {
-        k for v in VARIANTS for k in v.overrides
-    }
+    assert set(VARIED_FIELDS) == {k for v in VARIANTS for k in v.overrides}
 
 
 def test_select_variants_keeps_the_list_order_and_refuses_unknown_names():
@@ -154,7 +152,7 @@ def test_write_sensitivity_files(tmp_path):
     assert [line.split("|")[1].strip() for line in table] == ["**default**", "**armature**"]
     assert "| walk-rigid-v0.300-f0.010 | 0.2 | 0.2 |" in md
     assert "| run-rigid-v0.600-f0.010 | 0.3 | — |" in md
-    assert "foot length and ankle four-bar ratio" in md
+    assert "Not varied: the ankle four-bar ratio" in md
     saved = json.loads((tmp_path / "sensitivity.json").read_text(encoding="utf-8"))
     assert saved == json.loads(json.dumps(data))
     assert [r["variant"] for r in saved["rows"]] == ["default", "armature"]

@@ -62,7 +62,8 @@ def add_discretisation_arguments(
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the modelling choices the paper leaves open: ``--rotor-inertia``,
-    ``--velocity-limit`` and ``--min-phase-fraction`` (see :class:`GaitOptions`)."""
+    ``--velocity-limit``, ``--min-phase-fraction`` and ``--foot-length-scale`` (see
+    :class:`GaitOptions`)."""
     parser.add_argument(
         "--rotor-inertia",
         choices=[r.value for r in RotorInertia],
@@ -86,6 +87,15 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         help="shortest phase as a fraction of the half period, in (0, 0.5) "
         f"(default {GaitOptions.min_phase_fraction})",
     )
+    parser.add_argument(
+        "--foot-length-scale",
+        type=float,
+        default=GaitOptions.foot_length_scale,
+        metavar="S",
+        help="factor > 0 on the heel and toe offsets of the flat feet: the centre-of-pressure "
+        "range and the clearance points scale with it, mass and inertia do not (default 1: "
+        "the URDF's feet)",
+    )
 
 
 def model_options_from_args(args: argparse.Namespace) -> dict:
@@ -94,6 +104,7 @@ def model_options_from_args(args: argparse.Namespace) -> dict:
         "rotor_inertia": args.rotor_inertia,
         "velocity_limit": args.velocity_limit,
         "min_phase_fraction": args.min_phase_fraction,
+        "foot_length_scale": args.foot_length_scale,
     }
 
 

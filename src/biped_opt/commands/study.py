@@ -40,14 +40,15 @@ violations (a stricter f_h cheaper than a looser one by more than 1 %) before an
 
 Sensitivity (--sensitivity [--variants NAME ...]): solve the grid once per modelling variant,
 each changing one choice the paper does not state from the default: default, armature (rigid
-rotor inertia as joint armature), velocity-6 and velocity-15 (joint and motor speed limit
-6 / 15 rad/s instead of the URDF's 10), phase-0.02 (minimum phase fraction 0.02 instead of
-0.08).  Each variant is an ordinary study in DIR/variants/<name>/ (resumable the same way);
-DIR/SENSITIVITY.md and DIR/sensitivity.json hold one row per variant with the headline numbers
-(v_wr rigid/soft, v_RS, max walking saving, converged running speeds).  Reduce the grid with
---gaits, --actuations, --speeds, --clearances; --rotor-inertia, --velocity-limit and
---min-phase-fraction must stay at their defaults (the variants set them).  Foot length and the
-ankle four-bar ratio are not varied.
+rotor inertia as joint armature), velocity-6 and velocity-15 (joint and motor speed limit 6 / 15
+rad/s instead of the URDF's 10), phase-0.02 (minimum phase fraction 0.02 instead of 0.08),
+foot-0.8 and foot-1.2 (heel and toe offsets of the feet scaled by 0.8 / 1.2).  Each variant is
+an ordinary study in DIR/variants/<name>/ (resumable the same way); DIR/SENSITIVITY.md and
+DIR/sensitivity.json hold one row per variant with the headline numbers (v_wr rigid/soft, v_RS,
+max walking saving, converged running speeds).  Reduce the grid with --gaits, --actuations,
+--speeds, --clearances; --rotor-inertia, --velocity-limit, --min-phase-fraction and
+--foot-length-scale must stay at their defaults (the variants set them).  The ankle four-bar
+ratio is not varied.
 
 The exit status is 0 when the study ran (whatever the cases' statuses), 130 on Ctrl-C.
 

@@ -25,15 +25,22 @@ END_MARGIN = 1e-6
 """Distance of a ground constraint's window from the phase ends [-] (normalised time)."""
 
 
-def foot_offsets(robot, foot) -> tuple[float, float]:
-    """Heel and toe positions along the sole frame's x axis [m] (heel < 0 < toe)."""
+def foot_offsets(robot, foot, scale: float = 1.0) -> tuple[float, float]:
+    """Heel and toe positions along the sole frame's x axis [m] (heel < 0 < toe), times
+    ``scale`` (:attr:`GaitOptions.foot_length_scale`)."""
+    heel = _in_sole_frame(robot, foot, foot.heel)
+    toe = _in_sole_frame(robot, foot, foot.toe)
+    return float(scale * heel[0]), float(scale * toe[0])
+
+
+def _in_sole_frame(robot, foot, frame: str) -> np.ndarray:
+    """Position of ``frame`` in the sole frame of ``foot`` [m] (both on the foot link, so
+    constant; read at the reference configuration)."""
     model = robot.model
     data = model.createData()
     pin.framesForwardKinematics(model, data, robot.q_reference())
     sole = data.oMf[model.getFrameId(foot.frame)]
-    heel = sole.actInv(data.oMf[model.getFrameId(foot.heel)].translation)
-    toe = sole.actInv(data.oMf[model.getFrameId(foot.toe)].translation)
-    return float(heel[0]), float(toe[0])
+    return np.asarray(sole.actInv(data.oMf[model.getFrameId(frame)].translation), dtype=float)
 
 
 class GaitSymbols:
@@ -70,8 +77,19 @@ class GaitSymbols:
         return self.mb.frame_position(frame)(self.q)[2]
 
     def foot_low_points(self, foot) -> SX:
-        """Heights of the frames that can touch the ground [m]."""
-        return ca.vertcat(*[self.frame_z(f) for f in foot.contact_frames])
+        """Heights of the frames that can touch the ground [m]; on a flat foot with
+        ``options.foot_length_scale`` s != 1, of the points at s times their offsets from the
+        sole frame."""
+        s = float(self.options.foot_length_scale)
+        if s == 1.0 or foot.kind != FootKind.FLAT:
+            return ca.vertcat(*[self.frame_z(f) for f in foot.contact_frames])
+        R = self.mb.frame_rotation(foot.frame)(self.q)
+        p = self.mb.frame_position(foot.frame)(self.q)
+        heights = []
+        for f in foot.contact_frames:
+            local = s * _in_sole_frame(self.robot, foot, f)
+            heights.append(p[2] + ca.mtimes(R[2, :], SX(local)))
+        return ca.vertcat(*heights)
 
     def contact_set(self, feet: tuple[str, ...]) -> ContactSet:
         """The contacts of the named feet (with the loop closures)."""
@@ -106,7 +124,7 @@ class GaitSymbols:
             rows += [fz, mu * fz - fx, mu * fz + fx]
             if foot.kind == FootKind.FLAT:
                 my = w[2]
-                heel, toe = foot_offsets(self.robot, foot)
+                heel, toe = foot_offsets(self.robot, foot, self.options.foot_length_scale)
                 # CoP offset along the sole = -m_y / f_z, within [heel, toe]
                 rows += [-my - heel * fz, toe * fz + my]
         if not rows:

@@ -44,6 +44,11 @@ class GaitOptions:
             joints), replacing the URDF's ``<limit velocity>``; ``math.inf`` removes it, None
             keeps the URDF's (SoftLegs: 10 rad/s).  The paper bounds joint and motor speeds but
             gives no value (eq. (11) iv-v).
+        foot_length_scale: factor on the heel and toe offsets of every flat foot from its sole
+            frame [-], > 0: the range of the centre of pressure (eq. (11) iii) and the points
+            the clearance (eq. (11) vi) keeps above the ground scale with it; the foot's mass,
+            inertia and sole frame stay the URDF's.  The paper gives the foot's size only
+            through its CAD model; 1 keeps the URDF's heel and toe.
     """
 
     intervals: tuple[int, ...] | None = None
@@ -59,6 +64,7 @@ class GaitOptions:
     backend: Backend | str = Backend.AUTO
     rotor_inertia: RotorInertia = RotorInertia.LINK
     velocity_limit: float | None = None
+    foot_length_scale: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -68,6 +74,11 @@ class GaitOptions:
         if vl is not None and not (float(vl) > 0):
             raise ProblemDefinitionError(
                 f"velocity_limit must be > 0 [rad/s] (inf: no limit, None: the URDF's); got {vl}"
+            )
+        s = float(self.foot_length_scale)
+        if not (0.0 < s < float("inf")):
+            raise ProblemDefinitionError(
+                f"foot_length_scale must be a finite number > 0 (1: the URDF's foot); got {s}"
             )
         f = float(self.min_phase_fraction)
         if not (0.0 < f < 0.5):

@@ -63,6 +63,12 @@ def _check_settings_file(out: Path, settings: StudySettings) -> None:
             theirs = json.loads(path.read_text(encoding="utf-8"))
         except ValueError:
             theirs = None
+        if isinstance(theirs, dict):
+            # a folder written before a setting existed holds that setting's default
+            try:
+                theirs = StudySettings.from_dict(theirs).to_dict()
+            except (TypeError, ValueError, ProblemDefinitionError):
+                pass
         if isinstance(theirs, dict) and theirs != mine:
             diff = {k: (theirs.get(k), mine.get(k)) for k in mine if theirs.get(k) != mine.get(k)}
             raise ProblemDefinitionError(

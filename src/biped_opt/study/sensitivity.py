@@ -4,7 +4,9 @@ The headline numbers of :func:`~biped_opt.study.analysis.summarize` (walk-to-run
 rigid and soft, the rigid-to-soft speed v_RS, the largest walking saving of soft over rigid and
 its speed, the converged rigid and soft running speeds) rest on choices of ours: the rigid rotor
 inertia model (``rotor_inertia``), the joint and motor speed bound (``velocity_limit``; SoftLegs'
-URDF: 10 rad/s) and the shortest phase (``min_phase_fraction``, 0.08 of the half period).
+URDF: 10 rad/s), the shortest phase (``min_phase_fraction``, 0.08 of the half period) and the
+length of the feet (``foot_length_scale``: the heel and toe offsets, i.e. the centre-of-pressure
+range and the clearance points, scaled; the foot's inertia unchanged).
 
 :data:`VARIANTS` lists named variants, each a set of :class:`StudySettings` field overrides that
 changes one choice from the default.  :func:`run_sensitivity` solves the same grid once per
@@ -13,7 +15,7 @@ folder is an ordinary study: it resumes, and an interrupted run loses no finishe
 writes one table, a row per variant and the headline numbers as columns, the default's row
 first: ``<out>/SENSITIVITY.md`` and ``<out>/sensitivity.json``.
 
-Not varied here: the foot length and the ankle four-bar ratio (they need URDF variants).
+Not varied here: the ankle four-bar ratio (it needs URDF variants of the linkage).
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ NOT_IN_GRID = "not in grid"
 MISSING = "—"
 
 #: The modelling choices a variant may override (the :class:`StudySettings` fields).
-VARIED_FIELDS = ("rotor_inertia", "velocity_limit", "min_phase_fraction")
+VARIED_FIELDS = ("rotor_inertia", "velocity_limit", "min_phase_fraction", "foot_length_scale")
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,8 @@ class Variant:
         name: folder name under ``<out>/variants/`` and the row's name.
         label: what the row changes, in words (with units).
         overrides: :class:`StudySettings` fields and their values (empty for the default;
-            ``velocity_limit`` in rad/s, ``min_phase_fraction`` a fraction of T_h).
+            ``velocity_limit`` in rad/s, ``min_phase_fraction`` a fraction of T_h,
+            ``foot_length_scale`` a factor).
     """
 
     name: str
@@ -78,11 +81,15 @@ class Variant:
 
 
 VARIANTS: tuple[Variant, ...] = (
-    Variant("default", "link rotor model, URDF speed limit (SoftLegs 10 rad/s), phase 0.08"),
+    Variant(
+        "default", "link rotor model, URDF speed limit (SoftLegs 10 rad/s), phase 0.08, URDF feet"
+    ),
     Variant("armature", "rigid rotor inertia as joint armature", {"rotor_inertia": "armature"}),
     Variant("velocity-6", "joint and motor speed limit 6 rad/s", {"velocity_limit": 6.0}),
     Variant("velocity-15", "joint and motor speed limit 15 rad/s", {"velocity_limit": 15.0}),
     Variant("phase-0.02", "minimum phase fraction 0.02", {"min_phase_fraction": 0.02}),
+    Variant("foot-0.8", "feet 0.8 times as long (heel and toe)", {"foot_length_scale": 0.8}),
+    Variant("foot-1.2", "feet 1.2 times as long (heel and toe)", {"foot_length_scale": 1.2}),
 )
 """The variants, default first; each other one changes one choice of the default."""
 
@@ -302,7 +309,7 @@ def sensitivity_markdown(
     lines += _cot_lines(cot or {}, [r["variant"] for r in rows])
     lines += [
         "",
-        "Not varied: foot length and ankle four-bar ratio (they need URDF variants).",
+        "Not varied: the ankle four-bar ratio (it needs URDF variants of the linkage).",
         "Each variant's full report: `variants/<variant>/REPORT.md`.",
     ]
     return "\n".join(lines) + "\n"

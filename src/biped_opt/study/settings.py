@@ -39,7 +39,8 @@ class StudySettings:
         backend: symbolic multibody backend (:class:`~biped_opt.vocabulary.Backend`; a string
             value is parsed).
         verify: re-simulate each converged gait with numeric Pinocchio.
-        rotor_inertia, velocity_limit, min_phase_fraction: the :class:`GaitOptions` modelling
+        rotor_inertia, velocity_limit, min_phase_fraction, foot_length_scale: the
+            :class:`GaitOptions` modelling
             choices of the same names (``rotor_inertia``: a
             :class:`~biped_opt.vocabulary.RotorInertia` or its string value).
         refine: solve each case with :func:`biped_opt.gaits.refine.solve_resolved` (finer
@@ -63,6 +64,7 @@ class StudySettings:
     rotor_inertia: RotorInertia = RotorInertia.LINK
     velocity_limit: float | None = None
     min_phase_fraction: float = 0.08
+    foot_length_scale: float = 1.0
     refine: bool = True
 
     def __post_init__(self) -> None:
@@ -96,6 +98,7 @@ class StudySettings:
             rotor_inertia=self.rotor_inertia,
             velocity_limit=self.velocity_limit,
             min_phase_fraction=self.min_phase_fraction,
+            foot_length_scale=self.foot_length_scale,
         )
 
     def to_dict(self) -> dict[str, Any]:
