@@ -1,11 +1,13 @@
-"""The standard walking points converge to the same optimum from a slightly perturbed start.
+"""Three standard points (rigid and soft walk, rigid run; 0.4 m/s, f_h 0.01 m) converge to the
+same optimum from a slightly perturbed start.
 
 Which IPOPT path a solve takes can hinge on round-off (another backend, another BLAS thread
 count); a method that converges only on one path is not robust.  Here every problem the solve
 builds (the rigid seed of a soft gait too) gets its initial guess multiplied entrywise by
 ``1 + 1e-6 n`` with n standard normal from a fixed seed; the solve must end optimal, with a
 cost within 1e-4 relative of the unperturbed solve (another local optimum would differ by far
-more) and a verified gait.
+more) and a verified gait.  (The fourth standard point, the soft run, ends at IPOPT's acceptable
+level from any start: docs/performance.md.)
 """
 
 from __future__ import annotations
@@ -47,16 +49,24 @@ def _solve(robot, gait, actuation, seed=None, monkeypatch=None):
 
 @pytest.fixture(scope="module")
 def unperturbed(robot):
-    return {act: _solve(robot, "walk", act) for act in ("rigid", "soft")}
+    points = (("walk", "rigid"), ("walk", "soft"), ("run", "rigid"))
+    return {point: _solve(robot, *point) for point in points}
 
 
 @pytest.mark.parametrize(
-    ("actuation", "seed"), [("rigid", 11), ("rigid", 12), ("soft", 21), ("soft", 22)]
+    ("gait", "actuation", "seed"),
+    [
+        ("walk", "rigid", 11),
+        ("walk", "rigid", 12),
+        ("walk", "soft", 21),
+        ("walk", "soft", 22),
+        ("run", "rigid", 31),
+    ],
 )
-def test_walk_converges_from_a_perturbed_start(robot, unperturbed, actuation, seed, monkeypatch):
-    ref = unperturbed[actuation]
+def test_converges_from_a_perturbed_start(robot, unperturbed, gait, actuation, seed, monkeypatch):
+    ref = unperturbed[gait, actuation]
     assert ref.status is Status.OPTIMAL, ref.meta["stages"]
-    r = _solve(robot, "walk", actuation, seed, monkeypatch)
+    r = _solve(robot, gait, actuation, seed, monkeypatch)
     assert r.status is Status.OPTIMAL, r.meta["stages"]
     assert r.solution.cost == pytest.approx(ref.solution.cost, rel=1e-4)
     assert r.verification is not None and r.verification.resim_drift_local <= DRIFT_LIMIT
