@@ -385,3 +385,19 @@ def test_table_keeps_the_resimulation_checks(tmp_path):
     table.to_csv(path)
     row = Table.from_csv(path).rows[0]
     assert row["resim_drift_local"] == 3.5e-4 and row["loop_gap"] == 2.5e-11
+
+
+def test_lowest_common_speed_skips_cases_that_fail_verification():
+    from biped_opt.results.verification import DRIFT_LIMIT
+    from biped_opt.study.analysis import lowest_common_speed
+
+    rows = []
+    for case in build_grid(["walk"], ["rigid", "soft"], [0.2, 0.4], [0.0]):
+        rec = _record(case, cot=1.0 if case.actuation == "rigid" else 0.5)
+        if case.actuation == "soft" and case.speed == 0.2:
+            rec["resim_drift_local"] = 2 * DRIFT_LIMIT
+        rows.append(rec)
+    table = Table.from_records(rows)
+    assert lowest_common_speed(table) == 0.4
+    summary = summarize(table)
+    assert summary["lowest_common_speed"] == 0.4 and summary["soft_cheaper_at_lowest_speed"]

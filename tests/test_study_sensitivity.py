@@ -128,7 +128,8 @@ def test_table_rows_from_synthetic_studies():
     assert default["v_wr_rigid"] == "0.45"
     assert default["v_wr_soft"] == NOT_IN_GRID  # no soft run in the grid
     assert default["soft_run"] == NOT_IN_GRID
-    assert default["v_rs"] == "≤ 0.3 (below grid)"  # soft cheaper at the lowest speed
+    # soft cheaper at the lowest speed both have
+    assert default["v_rs"] == "≤ 0.3 (soft cheaper at the lowest common speed)"
     assert default["max_walk_saving"] == "50.0 % (0.3 m/s)"
     assert default["rigid_run"] == "2 of 2"
     assert default["converged"] == "6 of 6"
@@ -240,7 +241,7 @@ def test_tiny_real_sensitivity_run(tmp_path):
     assert settings["velocity_limit"] == 6.0
     data = json.loads((tmp_path / "sensitivity.json").read_text())
     assert [r["variant"] for r in data["rows"]] == ["default", "velocity-6"]
-    assert all(r["cells"]["converged"] == "2 of 2" for r in data["rows"])
+    assert all(r["cells"]["converged"].startswith("2 of 2") for r in data["rows"])
     assert all(r["cells"]["v_wr_rigid"] == NOT_IN_GRID for r in data["rows"])
     assert "| **velocity-6** |" in out
     # resuming solves nothing again
@@ -249,3 +250,11 @@ def test_tiny_real_sensitivity_run(tmp_path):
     before = {p: p.stat().st_mtime_ns for p in records}
     assert _cli(args)[0] == 0
     assert {p: p.stat().st_mtime_ns for p in records} == before
+
+
+def test_converged_cell_names_the_cases_that_fail_verification():
+    from biped_opt.study.sensitivity import _converged_cell
+
+    assert _converged_cell({"converged": 6, "cases": 6, "verified": 6}, []) == "6 of 6"
+    text = _converged_cell({"converged": 6, "cases": 6, "verified": 5}, [])
+    assert text == "6 of 6 (5 pass the re-simulation checks)"

@@ -197,6 +197,15 @@ def rigid_to_soft_speed(
     raise ProblemDefinitionError(f"unknown v_RS rule {rule!r}; valid: 'first', 'last'")
 
 
+def lowest_common_speed(table: TableLike, robot: str | None = None) -> float | None:
+    """The lowest speed [m/s] at which both the soft and the rigid best-over-gaits curves have a
+    value (None: no common speed)."""
+    soft = best_over_gaits(table, Actuation.SOFT, robot)
+    rigid = best_over_gaits(table, Actuation.RIGID, robot)
+    common = sorted(set(soft.speeds) & set(rigid.speeds))
+    return common[0] if common else None
+
+
 def soft_cheaper_at_lowest_speed(table: TableLike, robot: str | None = None) -> bool | None:
     """Whether the best soft CoT is below the best rigid one at the lowest speed both have
     (None without a common speed): then v_RS lies at or below the studied speed range."""
@@ -351,7 +360,8 @@ def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
     """The headline numbers of a study (keys of ``study.json``, without the wall time).
 
     Keys: ``v_wr_rigid``, ``v_wr_soft``, ``v_rs`` (first crossing, the paper's reading),
-    ``v_rs_last`` (last crossing) [m/s] or None, ``soft_cheaper_at_lowest_speed``;
+    ``v_rs_last`` (last crossing) [m/s] or None, ``soft_cheaper_at_lowest_speed`` and
+    ``lowest_common_speed`` [m/s] (the speed it is judged at);
     ``max_walk_saving`` [-] (0-1)
     and ``max_walk_saving_speed`` [m/s] or None; ``walk_saving`` as [[speed, saving], ...];
     ``rigid_run_speeds``, ``soft_run_speeds`` [m/s]; ``cases``, ``converged`` (counts);
@@ -371,6 +381,7 @@ def summarize(table: TableLike, robot: str | None = None) -> dict[str, Any]:
         "v_rs": rigid_to_soft_speed(rows, rule="first"),
         "v_rs_last": rigid_to_soft_speed(rows, rule="last"),
         "soft_cheaper_at_lowest_speed": soft_cheaper_at_lowest_speed(rows),
+        "lowest_common_speed": lowest_common_speed(rows),
         "max_walk_saving": saving,
         "max_walk_saving_speed": saving_speed,
         "walk_saving": [[v, s] for v, s in walk_saving(rows)],

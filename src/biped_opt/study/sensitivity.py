@@ -157,12 +157,25 @@ def _running_cell(study: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], a
     return f"{len(got)} of {len(tried)}{listed}"
 
 
+def _converged_cell(study: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> str:
+    """``"<converged> of <cases>"``, with the count the numbers use when some fail the
+    re-simulation checks."""
+    converged = int(study.get("converged", 0))
+    text = f"{converged} of {study.get('cases', len(rows))}"
+    verified = study.get("verified")
+    if verified is not None and int(verified) != converged:
+        text += f" ({int(verified)} pass the re-simulation checks)"
+    return text
+
+
 def _cells(study: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> dict[str, str]:
     """The text of each column for one variant: its numbers, ``—`` or ``not in grid``."""
     v_rs = fmt(study.get("v_rs"), 3)
     if study.get("v_rs") is None and study.get("soft_cheaper_at_lowest_speed"):
-        lowest = min(float(r["speed"]) for r in rows)
-        v_rs = f"≤ {lowest:g} (below grid)"
+        lowest = study.get("lowest_common_speed")
+        if lowest is None:  # a study.json written before the field existed
+            lowest = min(float(r["speed"]) for r in rows)
+        v_rs = f"≤ {lowest:g} (soft cheaper at the lowest common speed)"
     saving = study.get("max_walk_saving")
     cells = {
         "v_wr_rigid": fmt(study.get("v_wr_rigid"), 3),
@@ -173,7 +186,7 @@ def _cells(study: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> dict[
         else f"{pct(saving)} ({fmt(study.get('max_walk_saving_speed'), 3)} m/s)",
         "rigid_run": _running_cell(study, rows, Actuation.RIGID),
         "soft_run": _running_cell(study, rows, Actuation.SOFT),
-        "converged": f"{study.get('converged', 0)} of {study.get('cases', len(rows))}",
+        "converged": _converged_cell(study, rows),
     }
     return {k: (v if _in_grid(k, rows) else NOT_IN_GRID) for k, v in cells.items()}
 
@@ -189,8 +202,10 @@ def _notes(study: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], cells: M
 
 
 _NUMBERS = tuple(
-    "v_wr_rigid v_wr_soft v_rs v_rs_last soft_cheaper_at_lowest_speed max_walk_saving "
-    "max_walk_saving_speed walk_saving rigid_run_speeds soft_run_speeds cases converged".split()
+    "v_wr_rigid v_wr_soft v_rs v_rs_last soft_cheaper_at_lowest_speed lowest_common_speed "
+    "max_walk_saving "
+    "max_walk_saving_speed walk_saving rigid_run_speeds soft_run_speeds cases converged "
+    "verified".split()
 )
 
 
