@@ -253,7 +253,7 @@ def test_tiny_real_sensitivity_run(tmp_path):
 
 
 def test_converged_cell_names_the_cases_that_fail_verification():
-    from biped_opt.study.sensitivity import _converged_cell
+    from biped_opt.study.sensitivity_table import _converged_cell
 
     assert _converged_cell({"converged": 6, "cases": 6, "verified": 6}, []) == "6 of 6"
     text = _converged_cell({"converged": 6, "cases": 6, "verified": 5}, [])
