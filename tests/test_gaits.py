@@ -195,10 +195,11 @@ def test_soft_walk_is_cheaper_than_rigid_at_the_same_point(robot, soft_walk_defa
 def test_soft_run_converges_and_is_dynamically_consistent(robot):
     from biped_opt.gaits.verify import CONSISTENT_DRIFT
 
-    # Soft running is sensitive to round-off-level differences in the IPOPT path: with the
-    # builtin backend (dynamics equal to the pinocchio ones to 1e-10) the adaptive-barrier
-    # fixed-k stage hits its iteration cap and the monotone retry converges; with the pinocchio
-    # backend the adaptive attempt converges (README, known limitations).
+    # Soft running ends at IPOPT's acceptable level, not optimal (docs/performance.md): with the
+    # builtin backend the fixed-k stage is acceptable after about 600 adaptive iterations, the
+    # adaptive attempt of the stiffness-released stage stalls (stopped by the stall rule) and
+    # its monotone retry is acceptable.  Which stage needs the retry depends on round-off
+    # (README, known limitations).
     r = solve_gait(robot, GaitRequest("run", "soft", 0.4, 0.01))
     assert r.success, (r.status, r.meta["stages"])
     assert r.meta["verification"]["resim_drift_local"] < CONSISTENT_DRIFT
