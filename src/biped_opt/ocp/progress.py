@@ -97,7 +97,6 @@ class Observation:
     ubg: np.ndarray
     scale: np.ndarray
     stall: StallRule | None = None
-    iteration: int = field(default=0)
     objective: list[float] = field(default_factory=list)
     violation: list[float] = field(default_factory=list)
     stalled: bool = False
@@ -191,11 +190,10 @@ class _IterationCallback(ca.Callback):
         x = np.asarray(values["x"], dtype=float).reshape(-1)
         g = np.asarray(values["g"], dtype=float).reshape(-1)
         f, violation = float(values["f"]), obs.measure(x, g)
+        if printer is not None:
+            printer.iteration(len(obs.objective), f, violation)
         obs.objective.append(f)
         obs.violation.append(violation)
-        if printer is not None:
-            printer.iteration(obs.iteration, f, violation)
-        obs.iteration += 1
         if obs.stall is not None and obs.stall.stalled(obs.objective, obs.violation):
             obs.stalled = True
             return [1]

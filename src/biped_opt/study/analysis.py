@@ -197,25 +197,31 @@ def rigid_to_soft_speed(
     raise ProblemDefinitionError(f"unknown v_RS rule {rule!r}; valid: 'first', 'last'")
 
 
-def lowest_common_speed(table: TableLike, robot: str | None = None) -> float | None:
-    """The lowest speed [m/s] at which both the soft and the rigid best-over-gaits curves have a
-    value (None: no common speed)."""
+def _at_lowest_common_speed(
+    table: TableLike, robot: str | None
+) -> tuple[float | None, float, float]:
+    """(v [m/s], soft CoT, rigid CoT) at the lowest speed both best-over-gaits curves have;
+    v is None without a common speed."""
     soft = best_over_gaits(table, Actuation.SOFT, robot)
     rigid = best_over_gaits(table, Actuation.RIGID, robot)
     common = sorted(set(soft.speeds) & set(rigid.speeds))
-    return common[0] if common else None
+    if not common:
+        return None, math.nan, math.nan
+    v = common[0]
+    return v, soft.cot[soft.speeds.index(v)], rigid.cot[rigid.speeds.index(v)]
+
+
+def lowest_common_speed(table: TableLike, robot: str | None = None) -> float | None:
+    """The lowest speed [m/s] at which both the soft and the rigid best-over-gaits curves have a
+    value (None: no common speed)."""
+    return _at_lowest_common_speed(table, robot)[0]
 
 
 def soft_cheaper_at_lowest_speed(table: TableLike, robot: str | None = None) -> bool | None:
     """Whether the best soft CoT is below the best rigid one at the lowest speed both have
     (None without a common speed): then v_RS lies at or below the studied speed range."""
-    soft = best_over_gaits(table, Actuation.SOFT, robot)
-    rigid = best_over_gaits(table, Actuation.RIGID, robot)
-    common = sorted(set(soft.speeds) & set(rigid.speeds))
-    if not common:
-        return None
-    v = common[0]
-    return bool(soft.cot[soft.speeds.index(v)] < rigid.cot[rigid.speeds.index(v)])
+    v, soft, rigid = _at_lowest_common_speed(table, robot)
+    return None if v is None else bool(soft < rigid)
 
 
 def walk_saving(table: TableLike, robot: str | None = None) -> list[tuple[float, float]]:
