@@ -159,6 +159,21 @@ def test_write_sensitivity_files(tmp_path):
     assert [r["variant"] for r in saved["rows"]] == ["default", "armature"]
     assert saved["folders"]["armature"] == "variants/armature"
     assert saved["cot"]["run-rigid-v0.600-f0.010"] == {"default": 0.3, "armature": None}
+    assert saved["unverified"] == {}
+
+
+def test_cases_failing_the_checks_are_marked_in_the_cot_table(tmp_path):
+    from biped_opt.results.verification import DRIFT_LIMIT
+
+    results = _synthetic()
+    armature_rows = results[0][2]
+    bad = next(r for r in armature_rows if r["actuation"] == "soft" and r["speed"] == 0.6)
+    bad["resim_drift_local"] = 2 * DRIFT_LIMIT
+    cases = [Case(r["gait"], r["actuation"], r["speed"], r["clearance"]) for r in results[1][2]]
+    data = write_sensitivity(tmp_path, cases, StudySettings(), results, {})
+    assert data["unverified"] == {bad["case_id"]: ["armature"]}
+    md = (tmp_path / "SENSITIVITY.md").read_text(encoding="utf-8")
+    assert f"| {bad['case_id']} | 0.3 | 0.2* |" in md
 
 
 # ---------------------------------------------------------------------------- command line

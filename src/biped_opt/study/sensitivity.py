@@ -40,6 +40,7 @@ from biped_opt.study.sensitivity_table import (
     grid_sentence,
     sensitivity_markdown,
     sensitivity_rows,
+    unverified_by_case,
 )
 from biped_opt.study.settings import StudySettings
 from biped_opt.study.table import Table
@@ -152,7 +153,8 @@ def run_sensitivity(
 
     Returns:
         The content of ``sensitivity.json``: ``grid`` (sentence), ``rows``
-        (:func:`sensitivity_rows`), ``columns``, ``folders`` and ``wall_time_s`` per variant [s].
+        (:func:`sensitivity_rows`), ``columns``, ``cot`` (:func:`cot_by_case`), ``unverified``
+        (:func:`unverified_by_case`), ``folders`` and ``wall_time_s`` per variant [s].
 
     Raises:
         ProblemDefinitionError: ``base`` changes a varied choice, or an invalid variant.
@@ -189,6 +191,7 @@ def write_sensitivity(
     """Write ``SENSITIVITY.md`` and ``sensitivity.json`` in ``out``; return the JSON content."""
     rows = sensitivity_rows(results)
     cot = cot_by_case(sorted(results, key=lambda r: r[0].name != "default"))
+    unverified = unverified_by_case(results)
     grid = grid_sentence(cases)
     common = _common_sentence(base)
     data = {
@@ -197,12 +200,13 @@ def write_sensitivity(
         "columns": [{"key": k, "heading": h} for k, h in COLUMNS],
         "rows": rows,
         "cot": cot,
+        "unverified": unverified,
         "folders": {r["variant"]: f"{VARIANTS_DIR}/{r['variant']}" for r in rows},
         "wall_time_s": dict(times or {}),
     }
     out.mkdir(parents=True, exist_ok=True)
     text = json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n"
     atomic_write_bytes(out / JSON_FILE, text.encode("utf-8"))
-    md = sensitivity_markdown(rows, grid, common, cot)
+    md = sensitivity_markdown(rows, grid, common, cot, unverified)
     atomic_write_bytes(out / MARKDOWN_FILE, md.encode("utf-8"))
     return data

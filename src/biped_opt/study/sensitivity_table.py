@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
+from biped_opt.study.analysis import fails_verification
 from biped_opt.study.grid import Case
 from biped_opt.study.headline import fmt, headline_rows, pct
 from biped_opt.study.table import Table
@@ -22,6 +23,7 @@ __all__ = [
     "grid_sentence",
     "sensitivity_markdown",
     "sensitivity_rows",
+    "unverified_by_case",
 ]
 
 NOT_IN_GRID = "not in grid"
@@ -170,18 +172,39 @@ def cot_by_case(
     return out
 
 
-def _cot_lines(cot: Mapping[str, Mapping[str, float | None]], names: Sequence[str]) -> list[str]:
+def unverified_by_case(
+    results: Sequence[tuple[Variant, Mapping[str, Any], Sequence[Mapping[str, Any]]]],
+) -> dict[str, list[str]]:
+    """The variants (by name) in which each converged case fails the re-simulation checks
+    (:func:`~biped_opt.study.analysis.fails_verification`); cases that fail in none are left
+    out."""
+    out: dict[str, list[str]] = {}
+    for variant, _, table in results:
+        for row in table:
+            if is_converged(row.get("status")) and fails_verification(row):
+                out.setdefault(str(row["case_id"]), []).append(variant.name)
+    return out
+
+
+def _cot_lines(
+    cot: Mapping[str, Mapping[str, float | None]],
+    names: Sequence[str],
+    unverified: Mapping[str, Sequence[str]],
+) -> list[str]:
     if not cot:
         return []
     lines = [
         "",
-        'CoT (eq. (7)) of each case; "—": not converged.',
+        'CoT (eq. (7)) of each case; "—": not converged; "*": converged but fails the '
+        "re-simulation checks (not used by the numbers above).",
         "",
         "| case | " + " | ".join(names) + " |",
         "|" + "---|" * (len(names) + 1),
     ]
     for cid, values in cot.items():
-        lines.append(f"| {cid} | " + " | ".join(fmt(values.get(n), 3) for n in names) + " |")
+        bad = set(unverified.get(cid, ()))
+        cells = [fmt(values.get(n), 3) + ("*" if n in bad else "") for n in names]
+        lines.append(f"| {cid} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -203,6 +226,7 @@ def sensitivity_markdown(
     grid: str,
     common: str = "",
     cot: Mapping[str, Mapping[str, float | None]] | None = None,
+    unverified: Mapping[str, Sequence[str]] | None = None,
 ) -> str:
     """The text of ``SENSITIVITY.md``: the grid, the table, then why numbers are missing.
 
@@ -211,6 +235,7 @@ def sensitivity_markdown(
         grid: the sentence stating the grid.
         common: a sentence on the settings shared by every row (may be empty).
         cot: :func:`cot_by_case` (None: no CoT table).
+        unverified: :func:`unverified_by_case` (its CoTs are marked with ``*``).
     """
     head = ["variant", *(h for _, h in COLUMNS)]
     lines = [
@@ -234,7 +259,7 @@ def sensitivity_markdown(
         titles = dict(COLUMNS)
         lines += ["", "Missing numbers:", ""]
         lines += [f"- {v}, {titles[k]}: {n}" for v, k, n in notes]
-    lines += _cot_lines(cot or {}, [r["variant"] for r in rows])
+    lines += _cot_lines(cot or {}, [r["variant"] for r in rows], unverified or {})
     lines += [
         "",
         "Not varied: the ankle four-bar ratio (it needs URDF variants of the linkage).",
