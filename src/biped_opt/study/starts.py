@@ -14,7 +14,7 @@ from biped_opt.study.case_files import case_path
 from biped_opt.study.files import atomic_write_bytes
 from biped_opt.study.gait_case import DRIFT_LIMIT, RESULTS_DIR, ColdStart
 from biped_opt.study.grid import Case
-from biped_opt.vocabulary import is_converged
+from biped_opt.vocabulary import Actuation, is_converged
 
 __all__ = [
     "CHAIN",
@@ -91,7 +91,7 @@ def candidate_starts(
         c for c in pool if (c.robot, c.gait, c.actuation) == (case.robot, case.gait, case.actuation)
     ]
     starts: list[tuple[str, Case | ColdStart | None]] = [(COLD, None)]
-    if case.actuation == "soft":
+    if case.actuation == Actuation.SOFT:
         for k in SOFT_STIFFNESS_GUESSES:
             label = f"{COLD} k0={k:g}"
             starts.append((label, ColdStart(label, (("stiffness_guess", float(k)),))))
