@@ -145,11 +145,12 @@ def serve(
         return _serve_scene(robot, times, qs, open_browser, on_ready, scene).web_url
     server = None
     try:
-        with _stop_signals():  # installed first: a signal at any point stops the server
+        # installed first: a signal at any point stops the server (once the scene is built)
+        with _stop_signals() as stop:
             server = _serve_scene(robot, times, qs, open_browser, on_ready, scene)
-            while server.process.poll() is None:
-                time.sleep(0.2)
-    except (KeyboardInterrupt, _StopSignal):
+            while not stop.is_set() and server.process.poll() is None:
+                stop.wait(0.2)
+    except KeyboardInterrupt:  # outside the main thread, Ctrl-C keeps Python's own handler
         pass
     finally:
         if server is not None and server.web_url in _SERVERS:
@@ -178,24 +179,27 @@ def _serve_scene(robot, times, qs, open_browser, on_ready, scene) -> _Server:
     return server
 
 
-class _StopSignal(Exception):
-    """Raised in the main thread by SIGTERM / SIGHUP while a blocking ``serve`` waits."""
-
-
 @contextlib.contextmanager
 def _stop_signals():
-    """SIGTERM and SIGHUP raise :class:`_StopSignal` (main thread only; restored after)."""
+    """An event that SIGINT, SIGTERM and SIGHUP set while a blocking ``serve`` waits (main
+    thread only; the previous handlers are restored after).
+
+    The handlers only set the event: an exception raised by a handler can land inside
+    ``Popen.poll`` and leave its wait lock held, after which stopping the server waits forever.
+    """
+    stop = threading.Event()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield stop
         return
 
     def handler(signum, frame):  # noqa: ARG001 - signal handler signature
-        raise _StopSignal(signum)
+        stop.set()
 
-    wanted = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    names = ("SIGINT", "SIGTERM", "SIGHUP")
+    wanted = [getattr(signal, n) for n in names if hasattr(signal, n)]
     previous = {sig: signal.signal(sig, handler) for sig in wanted}
     try:
-        yield
+        yield stop
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
