@@ -195,7 +195,7 @@ def test_soft_walk_is_cheaper_than_rigid_at_the_same_point(robot, soft_walk_defa
 def test_soft_run_converges_and_is_dynamically_consistent(robot):
     from biped_opt.gaits.verify import CONSISTENT_DRIFT
 
-    # Soft running ends at IPOPT's acceptable level, not optimal (docs/performance.md): with the
+    # The soft run: with IPOPT alone soft running ends at the acceptable level; with the
     # builtin backend the fixed-k stage is acceptable after about 600 adaptive iterations, the
     # adaptive attempt of the stiffness-released stage stalls (stopped by the stall rule) and
     # its monotone retry is acceptable.  Which stage needs the retry depends on round-off
@@ -309,21 +309,44 @@ def test_custom_point_foot_urdf_walks(tmp_path):
     assert back.meta["phases"][1]["contacts"] == ["left", "right"]
 
 
-def test_failed_adaptive_stage_is_retried_monotone(robot, rigid_walk, monkeypatch):
+def test_failed_adaptive_stage_is_retried_with_fatrop_then_monotone(robot, rigid_walk, monkeypatch):
     """A stage whose adaptive-barrier attempt fails (here: capped at 3 iterations) is solved
-    again from the same start with the monotone strategy, and the result equals the plain
-    solve's optimum."""
+    again from the same start with fatrop (here capped at 3 iterations; on this coarse mesh it
+    does not return and is killed at its time limit, shortened here) and then with the monotone
+    strategy, and the result equals the plain solve's optimum."""
     import biped_opt.gaits.solve as gsolve
+    import biped_opt.ocp.fatrop_solve as fsolve
 
     monkeypatch.setattr(gsolve, "ADAPTIVE_ATTEMPT_ITERATIONS", 3)
+    monkeypatch.setattr(gsolve, "FATROP_ATTEMPT_ITERATIONS", 3)
+    monkeypatch.setattr(fsolve, "TIMEOUT_BASE_S", 5.0)
     gp = build_gait(robot, "walk", "rigid", 0.4, 0.01, SMALL)
     stages: list[dict] = []
     sol = gsolve.staged_solve(gp, gsolve.DEFAULT_SOLVER, stages=stages)
     assert stages[0]["status"] == "max_iter" and stages[0]["iterations"] == 3
-    assert stages[1]["stage"] == "fixed durations (monotone retry)"
-    assert stages[1]["status"] in ("optimal", "acceptable")
+    assert stages[1]["stage"] == "fixed durations (fatrop)"
+    assert stages[1]["status"] in ("max_iter", "max_time")
+    assert stages[2]["stage"] == "fixed durations (monotone retry)"
+    assert stages[2]["status"] in ("optimal", "acceptable")
     assert sol.success
     assert sol.cost == pytest.approx(rigid_walk.meta["cot"], rel=1e-3)
+
+
+def test_fatrop_attempt_ends_a_stage_it_solves(robot, monkeypatch):
+    """When the adaptive attempt fails and fatrop converges (the default mesh), no monotone
+    retry follows and the gait is the plain solve's optimum."""
+    import biped_opt.gaits.solve as gsolve
+
+    gp = build_gait(robot, "walk", "rigid", 0.4, 0.01)
+    plain = gsolve.staged_solve(gp, gsolve.DEFAULT_SOLVER, stages=[])
+    monkeypatch.setattr(gsolve, "ADAPTIVE_ATTEMPT_ITERATIONS", 3)
+    stages: list[dict] = []
+    sol = gsolve.staged_solve(gp, gsolve.DEFAULT_SOLVER, stages=stages)
+    assert stages[1]["stage"] == "fixed durations (fatrop)"
+    assert stages[1]["status"] == "optimal"
+    assert stages[2]["stage"] != "fixed durations (monotone retry)"
+    assert sol.success and plain.success
+    assert sol.cost == pytest.approx(plain.cost, rel=1e-4)
 
 
 def test_retry_options_are_monotone_with_the_dual_infeasibility_step():
@@ -340,9 +363,9 @@ def test_retry_options_are_monotone_with_the_dual_infeasibility_step():
 
 
 def test_failed_switch_step_is_retried_then_ends_the_search(robot, monkeypatch):
-    """A switching-time step that fails with the first options is retried with the retry
-    options; when both fail (here: capped at 2 iterations) the search stops and the best
-    solution so far (the fixed-duration stage's) is returned."""
+    """A switching-time step that fails with the first options is retried with fatrop and
+    the monotone options; when all fail (here: capped at 2 iterations) the search stops and the
+    best solution so far (the fixed-duration stage's) is returned."""
     import biped_opt.gaits.solve as gsolve
 
     monkeypatch.setattr(gsolve, "SWITCH_STEP_ITERATIONS", 2)
@@ -350,8 +373,8 @@ def test_failed_switch_step_is_retried_then_ends_the_search(robot, monkeypatch):
     stages: list[dict] = []
     sol = gsolve.staged_solve(gp, gsolve.DEFAULT_SOLVER, stages=stages)
     steps = [st for st in stages if st["stage"] == "switch time step"]
-    assert [(st["status"], st["iterations"]) for st in steps] == [("max_iter", 2)] * 2
-    assert steps[0]["switch_time"] == steps[1]["switch_time"]
+    assert [(st["status"], st["iterations"]) for st in steps] == [("max_iter", 2)] * 3
+    assert steps[0]["switch_time"] == steps[1]["switch_time"] == steps[2]["switch_time"]
     assert sol.success and sol.cost == pytest.approx(stages[0]["cost"], rel=1e-12)
     assert stages[-1]["switch_time"] == pytest.approx(
         float(sol.w[gp.nlp.phase_layout(gp.phases[0]).duration.indices[0]])

@@ -4,6 +4,8 @@ optimised, and every bound is as before when the solve ends, also when it fails.
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -123,3 +125,21 @@ def test_the_stall_rule_applies_to_first_attempts_only():
     assert first.stall == rule and retry is not None and retry.stall is None
     only, none = ocp_staged.stage_solver_options(SolverOptions(mu_strategy="monotone", stall=rule))
     assert none is None and only.stall is None
+
+
+def test_stage_attempts_put_fatrop_between_the_adaptive_attempt_and_the_retry():
+    from biped_opt.ocp.stall import StallRule
+
+    adaptive = SolverOptions(mu_strategy="adaptive", max_iter=2000, stall=StallRule())
+    settings = ocp_staged.StagedSettings(attempt_iterations=50, fatrop_iterations=70)
+    attempts = ocp_staged.stage_attempts(adaptive, settings)
+    assert [suffix for suffix, _ in attempts] == ["", " (fatrop)", " (monotone retry)"]
+    fatrop = attempts[1][1]
+    assert fatrop.nlp_solver == "fatrop" and fatrop.max_iter == 70 and fatrop.stall is None
+    assert attempts[0][1].nlp_solver == attempts[2][1].nlp_solver == "ipopt"
+    no_fatrop = dataclasses.replace(settings, fatrop_iterations=0)
+    assert [s for s, _ in ocp_staged.stage_attempts(adaptive, no_fatrop)] == [
+        "",
+        " (monotone retry)",
+    ]
+    assert ocp_staged.stage_attempts(OPTS) == [("", OPTS)]  # monotone: one attempt

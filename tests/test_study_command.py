@@ -186,13 +186,17 @@ def test_resume_with_other_settings_is_refused(study_dir):
     assert _snapshot(out) == before
 
 
-def test_failing_case_is_recorded_with_its_status(tmp_path):
+def test_failing_case_is_recorded_with_its_status(tmp_path, monkeypatch):
+    import biped_opt.ocp.fatrop_solve as fsolve
+
+    monkeypatch.setattr(fsolve, "TIMEOUT_BASE_S", 5.0)  # fatrop may not return on this mesh
     case = Case("walk", "rigid", 0.35, 0.01)
     settings = StudySettings(intervals=(10, 4), max_iter=1)
     study = run_study(tmp_path, [case], settings, workers=1, progress=False)
     rec = json.loads(case_path(tmp_path, case).read_text())
-    # one iteration with the adaptive barrier, one in the monotone retry of the failed stage
-    assert rec["status"] == "max_iter" and rec["iterations"] == 2
+    # one iteration with the adaptive barrier, fatrop's (none when it is killed), one in the
+    # monotone retry of the failed stage
+    assert rec["status"] == "max_iter" and rec["iterations"] in (2, 3)
     assert rec["resim_drift_local"] is None  # not verified: it did not converge
     assert study["cases"] == 1 and study["converged"] == 0
     assert all("skipped" in f for f in study["figures"].values())

@@ -101,6 +101,13 @@ best solution so far kept).  In the reduced study grid the converged steps took 
 iterations (optimal) and 1256 (acceptable); steps that hit the 1500 cap took 2.5 min each."""
 
 
+FATROP_ATTEMPT_ITERATIONS = 300
+"""Iteration cap of the fatrop attempt of a stage whose adaptive IPOPT attempt failed or
+stalled (before the monotone retry).  On the soft run at 0.4 m/s, f_h 0.01 m (builtin backend)
+fatrop solved the fixed-k stage from the rigid gait in 45 iterations and the released stage in
+53, both optimal (IPOPT: stalled, then acceptable after 129 and 275 monotone iterations)."""
+
+
 def _settings(max_switch_steps: int = 6) -> ocp_staged.StagedSettings:
     """The staged-solve settings of gait solves (this module's constants, read at call time)."""
     return ocp_staged.StagedSettings(
@@ -108,6 +115,7 @@ def _settings(max_switch_steps: int = 6) -> ocp_staged.StagedSettings:
         retry_alpha_for_y=RETRY_ALPHA_FOR_Y,
         step_iterations=SWITCH_STEP_ITERATIONS,
         max_switch_steps=max_switch_steps,
+        fatrop_iterations=FATROP_ATTEMPT_ITERATIONS,
     )
 
 

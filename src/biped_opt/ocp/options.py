@@ -44,6 +44,7 @@ ALPHA_FOR_Y: tuple[str, ...] = get_args(AlphaForY)
 """IPOPT's step sizes for the constraint multipliers (option ``alpha_for_y``)."""
 
 DERIVATIVES = ("elements", "expanded")
+NLP_SOLVERS = ("ipopt", "fatrop")
 COMPILE_MODES = ("background", "wait", "off")
 
 ENGINE_ENV = "BIPED_OPT_ENGINE"
@@ -82,6 +83,10 @@ class SolverOptions:
     IPOPT's step size rule for the constraint multipliers (one of :data:`ALPHA_FOR_Y`).
     """
 
+    nlp_solver: Literal["ipopt", "fatrop"] = "ipopt"
+    """``"ipopt"``, or ``"fatrop"``: casadi's Riccati-based interior-point solver on the NLP in
+    stage form (:mod:`biped_opt.ocp.fatrop_solve`; it uses ``tol``, ``constr_viol_tol``,
+    ``max_iter``, ``mu_init`` and ``print_level`` and ignores the IPOPT-only fields)."""
     linear_solver: Literal["mumps", "spral"] = "mumps"
     max_iter: int = 3000
     tol: float = 1e-8
@@ -129,6 +134,7 @@ class SolverOptions:
     extra: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
+        _check_choice("nlp_solver", self.nlp_solver, NLP_SOLVERS)
         _check_choice("linear_solver", self.linear_solver, ("mumps", "spral"))
         _check_choice("mu_strategy", self.mu_strategy, ("monotone", "adaptive"))
         _check_choice("alpha_for_y", self.alpha_for_y, ALPHA_FOR_Y)

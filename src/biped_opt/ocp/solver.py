@@ -15,6 +15,7 @@ import numpy as np
 
 from biped_opt.errors import ProblemDefinitionError, SolverError
 from biped_opt.ocp import progress
+from biped_opt.ocp.fatrop_solve import fatrop_solve
 from biped_opt.ocp.layout import Block
 from biped_opt.ocp.nlp import NLP
 from biped_opt.ocp.options import ALPHA_FOR_Y, CACHE_ENV, ENGINE_ENV, Hessian, SolverOptions
@@ -254,6 +255,8 @@ def solve(
     """
     options = (options or SolverOptions()).resolved()
     x0, lam_x0, lam_g0 = _start_point(nlp, initial_guess, warm_start)
+    if options.nlp_solver == "fatrop":
+        return _fatrop(nlp, options, x0)
     warm = lam_x0 is not None and lam_g0 is not None
     solver, scale, setup = _solver(nlp, options, warm, x0)
     args: dict[str, Any] = dict(
@@ -294,3 +297,16 @@ def solve(
         int(st.get("iter_count", 0)),
         _timings(st, wall, setup),
     )
+
+
+def _fatrop(nlp: NLP, options: SolverOptions, x0: np.ndarray) -> Solution:
+    """:func:`solve` with fatrop (primal start only; see :mod:`biped_opt.ocp.fatrop_solve`)."""
+    state = solver_state(nlp)
+    if options.constraint_scaling and nlp.n_g:
+        if state.row_scale is None:
+            state.row_scale = row_scaling(nlp, x0)
+        scale = state.row_scale
+    else:
+        scale = np.ones(nlp.n_g)
+    r = fatrop_solve(nlp, options, x0, scale)
+    return _solution(nlp, r.w, r.lam_x, r.lam_g, r.status, r.return_status, r.iterations, r.timings)

@@ -12,7 +12,9 @@
 
 Every IPOPT call is a record in ``stages``; the bounds of every block touched are restored when
 the solve ends, also on an exception.  A stage solved with the adaptive barrier strategy that
-fails is retried from the same start with the monotone strategy (:func:`stage_solver_options`).
+fails is tried again from the same start with fatrop on the NLP's stage form
+(:mod:`biped_opt.ocp.fatrop_solve`), then with IPOPT's monotone strategy
+(:func:`stage_attempts`).
 """
 
 from __future__ import annotations
@@ -29,9 +31,16 @@ from biped_opt.ocp.options import AlphaForY, SolverOptions
 from biped_opt.ocp.solution import Solution
 from biped_opt.ocp.solver import guess_from_solution, solve
 
-__all__ = ["StagedSettings", "stage_solver_options", "staged_solve", "switch_blocks"]
+__all__ = [
+    "StagedSettings",
+    "stage_attempts",
+    "stage_solver_options",
+    "staged_solve",
+    "switch_blocks",
+]
 
 RETRY_SUFFIX = " (monotone retry)"
+FATROP_SUFFIX = " (fatrop)"
 
 
 @dataclass(frozen=True)
@@ -44,12 +53,15 @@ class StagedSettings:
         retry_alpha_for_y: IPOPT's multiplier step rule of the monotone retry.
         step_iterations: cap of one warm-started switching-time step.
         max_switch_steps: largest number of outer switching-time steps.
+        fatrop_iterations: cap of the fatrop attempt between a failed adaptive attempt and the
+            monotone retry (:func:`stage_attempts`); 0: no fatrop attempt.
     """
 
     attempt_iterations: int = 600
     retry_alpha_for_y: AlphaForY = "safer-min-dual-infeas"
     step_iterations: int = 400
     max_switch_steps: int = 6
+    fatrop_iterations: int = 300
 
 
 def stage_solver_options(
@@ -63,7 +75,7 @@ def stage_solver_options(
     termination (a stalled call counts as failed, and a last attempt that might still reach the
     acceptable level is not cut short)."""
     settings = settings or StagedSettings()
-    if solver.mu_strategy != "adaptive":
+    if solver.mu_strategy != "adaptive" or solver.nlp_solver != "ipopt":
         return dataclass_replace(solver, stall=None), None
     first = dataclass_replace(
         solver, max_iter=min(int(solver.max_iter), int(settings.attempt_iterations))
@@ -72,6 +84,25 @@ def stage_solver_options(
         solver, mu_strategy="monotone", alpha_for_y=settings.retry_alpha_for_y, stall=None
     )
     return first, retry
+
+
+def stage_attempts(
+    solver: SolverOptions, settings: StagedSettings | None = None
+) -> list[tuple[str, SolverOptions]]:
+    """The attempts of one stage, in order, as (label suffix, options): the first attempt;
+    when it has a monotone retry (:func:`stage_solver_options`), first fatrop from the same
+    start (capped at ``settings.fatrop_iterations``, without the stall rule), then the retry.
+    A stage stops at its first converged attempt."""
+    settings = settings or StagedSettings()
+    first, retry = stage_solver_options(solver, settings)
+    attempts = [("", first)]
+    if retry is not None:
+        if settings.fatrop_iterations > 0:
+            cap = min(int(solver.max_iter), int(settings.fatrop_iterations))
+            fatrop = dataclass_replace(solver, nlp_solver="fatrop", stall=None, max_iter=cap)
+            attempts.append((FATROP_SUFFIX, fatrop))
+        attempts.append((RETRY_SUFFIX, retry))
+    return attempts
 
 
 def switch_blocks(nlp: NLP) -> list[VariableBlock]:
@@ -174,15 +205,30 @@ def _solve_with_fallback(
     name: str,
     settings: StagedSettings,
 ) -> Solution:
-    """One stage: IPOPT with ``solver``; with the adaptive barrier strategy, a failed attempt
-    (capped at ``settings.attempt_iterations``) is retried from the same start with the
-    monotone strategy and the full iteration budget."""
-    first, retry = stage_solver_options(solver, settings)
-    sol = solve(nlp, first, initial_guess=x0, warm_start=warm_start)
-    _record(stages, name, sol, calls)
-    if not sol.success and retry is not None:
-        sol = solve(nlp, retry, initial_guess=x0, warm_start=warm_start)
-        _record(stages, name + RETRY_SUFFIX, sol, calls)
+    """One stage: the attempts of :func:`stage_attempts` from the same start until one
+    converges (with the adaptive barrier strategy: a capped first attempt, fatrop, then the
+    monotone strategy with the full iteration budget); the options that solved the stage before
+    go first."""
+    attempts = stage_attempts(solver, settings)
+    for k, (suffix, _) in enumerate(attempts):
+        if (
+            k
+            and stages
+            and stages[-1]["stage"].endswith(suffix)
+            and stages[-1]["status"]
+            in (
+                "optimal",
+                "acceptable",
+            )
+        ):  # the stage before converged with these options: start with them
+            attempts = [attempts[k]] + attempts[:k] + attempts[k + 1 :]
+            break
+    sol = None
+    for suffix, opts in attempts:
+        sol = solve(nlp, opts, initial_guess=x0, warm_start=warm_start)
+        _record(stages, name + suffix, sol, calls)
+        if sol.success:
+            break
     return sol
 
 
@@ -190,15 +236,19 @@ class _SwitchSearch:
     """Secant steps on dJ*/dt_s within the duration bounds (stage 3 of the module).
 
     Each step is a warm-started solve capped at ``settings.step_iterations``, retried with the
-    stage retry options when it fails; once the retry options have worked (or the stage before
-    needed them) they are tried first.  A step that fails with both ends the search."""
+    other options of :func:`stage_attempts` when it fails; once other options have worked (or
+    the stage before needed them) they are tried first.  A step that fails with all of them
+    ends the search."""
 
     def __init__(self, nlp, solver, durations, bounds, stages, calls, settings) -> None:
         self.nlp, self.durations, self.stages, self.calls = nlp, durations, stages, calls
         self.settings = settings
-        self.order = [o for o in stage_solver_options(solver, settings) if o is not None]
-        if stages and stages[-1]["stage"].endswith(RETRY_SUFFIX):
-            self.order.reverse()  # the stage before needed the retry options: start with them
+        attempts = stage_attempts(solver, settings)
+        self.order = [opts for _, opts in attempts]
+        for k, (suffix, _) in enumerate(attempts):
+            if k and stages and stages[-1]["stage"].endswith(suffix):
+                # the stage before needed these options: start with them
+                self.order = [self.order[k]] + self.order[:k] + self.order[k + 1 :]
         self.bounds = [(float(lo[0]), float(hi[0])) for lo, hi in bounds]
         self.d_idx = [int(b.indices[0]) for b in durations]
 

@@ -1,0 +1,142 @@
+"""The stage form of gait NLPs and the fatrop solve on it.
+
+The stage form must be the same NLP: at seeded random points its rows are the original rows
+(up to the sign of the dynamics rows) and the added rows vanish on copies; its Jacobian has the
+block pattern a Riccati solver needs (rows local to a stage, dynamics rows with a +1 on one
+next-stage state) and its Lagrangian Hessian is block diagonal over the stages.  IPOPT on it
+reaches the original optimum, and so does fatrop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from biped_opt.errors import SolverError
+from biped_opt.gaits.builder import GaitOptions, build_gait
+from biped_opt.gaits.solve import DEFAULT_SOLVER
+from biped_opt.model import load_robot
+from biped_opt.ocp import SolverOptions, solve
+from biped_opt.ocp.stage_form import stage_form
+from biped_opt.ocp.staged import switch_blocks
+from biped_opt.ocp.structured import element_derivatives, nlp_functions
+from biped_opt.vocabulary import Status
+
+SMALL = GaitOptions(intervals=(6, 3))
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot()
+
+
+def _functions(elements, order, n_w, n_c, n_g):
+    derivs = [element_derivatives(e, f"t{i}") for i, e in enumerate(elements)]
+    return nlp_functions(derivs, order, n_w, n_c, n_g)
+
+
+def _stage_of_columns(form) -> np.ndarray:
+    stage = np.zeros(form.n_y, dtype=np.int64)
+    start = 0
+    for s, (nx, nu) in enumerate(zip(form.nx, form.nu, strict=True)):
+        stage[start : start + nx + nu] = s
+        start += nx + nu
+    return stage
+
+
+@pytest.mark.parametrize(("gait", "actuation"), [("walk", "soft"), ("run", "rigid")])
+def test_stage_form_is_the_same_nlp(robot, gait, actuation) -> None:
+    nlp = build_gait(robot, gait, actuation, 0.4, 0.01, SMALL).nlp
+    form = stage_form(nlp)
+    n_c = int(nlp.c.numel())
+    orig = _functions(nlp.elements, nlp.element_order, nlp.n_w, n_c, nlp.n_g)
+    staged = _functions(form.elements, form.order, form.n_y, n_c, form.n_g)
+    rng = np.random.default_rng(3)
+    w = nlp.guess + 0.1 * rng.standard_normal(nlp.n_w)
+    y = form.y_from_w(w)
+    assert np.array_equal(form.w_from_y(y), w)
+    p0 = np.concatenate([nlp.c_value, np.ones(nlp.n_g)])
+    ps = np.concatenate([nlp.c_value, np.ones(form.n_g)])
+    f0, _ = orig.grad_f(w, p0)
+    fs, _ = staged.grad_f(y, ps)
+    assert float(fs) == pytest.approx(float(f0), rel=1e-12, abs=1e-14)
+    g0 = np.asarray(orig.jac_g(w, p0)[0]).ravel()
+    gs, jac = staged.jac_g(y, ps)
+    gs = np.asarray(gs).ravel()
+    kept = form.row_src >= 0
+    assert np.allclose(gs[kept], form.sign[kept] * g0[form.row_src[kept]], rtol=1e-12, atol=1e-12)
+    assert np.all(gs[~kept] == 0.0)  # identity dynamics and copy ties hold on copies
+    assert sorted(form.row_src[kept].tolist()) == list(range(nlp.n_g))  # every row kept once
+    # block pattern: each row lives in one stage; a dynamics row also has +1 on one state of
+    # the next stage, and nothing else there
+    col_stage = _stage_of_columns(form)
+    dyn = form.dynamics_rows()
+    row_stage = np.repeat(
+        np.arange(len(form.nx)),
+        [form.ng[s] + (form.nx[s + 1] if s + 1 < len(form.nx) else 0) for s in range(len(form.nx))],
+    )
+    jac = ca.DM(jac)
+    jt = jac.sparsity().T
+    ci, ri, nz = jt.colind(), jt.row(), np.asarray(jac.T.nonzeros())
+    for r in range(form.n_g):
+        cols = np.asarray(ri[ci[r] : ci[r + 1]])
+        vals = nz[ci[r] : ci[r + 1]]
+        here = col_stage[cols] == row_stage[r]
+        if dyn[r]:
+            nxt = cols[~here]
+            assert nxt.size == 1 and col_stage[nxt[0]] == row_stage[r] + 1, r
+            assert vals[~here][0] == 1.0
+        else:
+            assert np.all(here), r
+    lam = rng.standard_normal(form.n_g)
+    hess = ca.DM(staged.hess_lag(y, ps, 0.7, lam))
+    hr, hc = hess.sparsity().get_triplet()
+    assert np.array_equal(col_stage[np.asarray(hr)], col_stage[np.asarray(hc)])
+
+
+def test_fatrop_reaches_the_ipopt_optimum(robot) -> None:
+    """The rigid walk's fixed-duration stage on the default mesh (the total-duration row is
+    then a constant, which the fatrop path releases): fatrop and IPOPT end optimal at the same
+    cost."""
+    nlp = build_gait(robot, "walk", "rigid", 0.4, 0.01).nlp
+    values = {b: nlp.guess[b.indices] for b in switch_blocks(nlp)}
+    with nlp.fixed(values):
+        ref = solve(nlp, DEFAULT_SOLVER)
+        got = solve(nlp, dataclasses.replace(DEFAULT_SOLVER, nlp_solver="fatrop"))
+    assert ref.status is Status.OPTIMAL
+    assert got.status is Status.OPTIMAL, got.return_status
+    assert got.cost == pytest.approx(ref.cost, rel=1e-5)
+    assert got.max_constraint_violation <= 1e-7
+    assert np.all(np.isfinite(got.lam_g)) and np.all(np.isfinite(got.lam_x))
+
+
+def test_fatrop_reports_a_violated_fixed_row_as_infeasible(robot) -> None:
+    """Both durations fixed at values whose sum is not the total duration: the constant row
+    cannot hold, and the solve says so without running."""
+    nlp = build_gait(robot, "walk", "rigid", 0.4, 0.01, SMALL).nlp
+    values = {b: 1.2 * nlp.guess[b.indices] for b in switch_blocks(nlp)}
+    with nlp.fixed(values):
+        got = solve(nlp, dataclasses.replace(DEFAULT_SOLVER, nlp_solver="fatrop"))
+    assert got.status is Status.INFEASIBLE
+    assert got.iterations == 0
+
+
+def test_a_fatrop_call_that_does_not_return_is_killed(robot) -> None:
+    """On the rigid walk with (8, 4) intervals fatrop does not return from its first iteration;
+    the call is killed at its time limit and reported as ``max_time``."""
+    nlp = build_gait(robot, "walk", "rigid", 0.4, 0.01, GaitOptions(intervals=(8, 4))).nlp
+    values = {b: nlp.guess[b.indices] for b in switch_blocks(nlp)}
+    opts = dataclasses.replace(DEFAULT_SOLVER, nlp_solver="fatrop", max_wall_time=5.0)
+    with nlp.fixed(values):
+        got = solve(nlp, opts)
+    assert got.status in (Status.MAX_TIME, Status.OPTIMAL)  # killed, or a fatrop that returns
+    if got.status is Status.MAX_TIME:
+        assert "killed after 5 s" in got.return_status
+
+
+def test_unknown_nlp_solver_is_refused() -> None:
+    with pytest.raises(SolverError, match="nlp_solver must be one of"):
+        SolverOptions(nlp_solver="knitro")
