@@ -195,11 +195,10 @@ def test_soft_walk_is_cheaper_than_rigid_at_the_same_point(robot, soft_walk_defa
 def test_soft_run_converges_and_is_dynamically_consistent(robot):
     from biped_opt.gaits.verify import CONSISTENT_DRIFT
 
-    # The soft run: with IPOPT alone soft running ends at the acceptable level; with the
-    # builtin backend the fixed-k stage is acceptable after about 600 adaptive iterations, the
-    # adaptive attempt of the stiffness-released stage stalls (stopped by the stall rule) and
-    # its monotone retry is acceptable.  Which stage needs the retry depends on round-off
-    # (README, known limitations).
+    # The soft run: with the builtin backend the adaptive attempt of the fixed-k stage stalls
+    # (stopped by the stall rule), fatrop solves that stage and then the stiffness-released
+    # one to optimal; IPOPT's monotone retry, the last attempt, would end at the acceptable
+    # level.  Which attempts a stage needs depends on round-off (README, known limitations).
     r = solve_gait(robot, GaitRequest("run", "soft", 0.4, 0.01))
     assert r.success, (r.status, r.meta["stages"])
     assert r.meta["verification"]["resim_drift_local"] < CONSISTENT_DRIFT

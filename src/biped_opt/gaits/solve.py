@@ -73,8 +73,8 @@ depending on round-off: it stalls with line-search step sizes near 5e-4 at mu = 
 
 A first attempt that stalls (objective within 0.1 % over 150 iterations while the constraint
 violation does not halve, :class:`~biped_opt.ocp.stall.StallRule`) is stopped and its stage
-moves on to the monotone retry, which runs without the rule
-(:func:`~biped_opt.ocp.staged.stage_solver_options`).  On the soft run at 0.4 m/s, f_h 0.01 m,
+moves on to fatrop and then to the monotone retry, which run without the rule
+(:func:`~biped_opt.ocp.staged.stage_attempts`).  On the soft run at 0.4 m/s, f_h 0.01 m,
 the adaptive "stiffness released" attempt sits at mu = 1e-11 with line-search cutbacks and
 watchdog steps, its objective within 0.03 % from iteration 60 to its cap of 600; the rule stops
 it at iteration 215 and the retry gives the same gait as before.  The retry itself must not
@@ -104,8 +104,9 @@ iterations (optimal) and 1256 (acceptable); steps that hit the 1500 cap took 2.5
 FATROP_ATTEMPT_ITERATIONS = 300
 """Iteration cap of the fatrop attempt of a stage whose adaptive IPOPT attempt failed or
 stalled (before the monotone retry).  On the soft run at 0.4 m/s, f_h 0.01 m (builtin backend)
-fatrop solved the fixed-k stage from the rigid gait in 45 iterations and the released stage in
-53, both optimal (IPOPT: stalled, then acceptable after 129 and 275 monotone iterations)."""
+fatrop solved the fixed-k stage from the rigid gait in 53 iterations and the released stage in
+47, both optimal (IPOPT: stalled, then acceptable after 129 and 275 monotone iterations); 0
+switches the attempt off."""
 
 
 def _settings(max_switch_steps: int = 6) -> ocp_staged.StagedSettings:
