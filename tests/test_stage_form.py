@@ -124,17 +124,26 @@ def test_fatrop_reports_a_violated_fixed_row_as_infeasible(robot) -> None:
     assert got.iterations == 0
 
 
-def test_a_fatrop_call_that_does_not_return_is_killed(robot) -> None:
+@pytest.mark.parametrize(
+    ("wall", "silence", "message"),
+    [(5.0, 30.0, "killed after 5 s"), (None, 3.0, "killed after 3 s without an iteration")],
+)
+def test_a_fatrop_call_that_does_not_return_is_killed(
+    robot, monkeypatch, wall, silence, message
+) -> None:
     """On the rigid walk with (8, 4) intervals fatrop does not return from its first iteration;
-    the call is killed at its time limit and reported as ``max_time``."""
+    the call is killed at its time limit, or when its log falls silent, as ``max_time``."""
+    import biped_opt.ocp.fatrop_solve as fsolve
+
+    monkeypatch.setattr(fsolve, "SILENCE_S", silence)
     nlp = build_gait(robot, "walk", "rigid", 0.4, 0.01, GaitOptions(intervals=(8, 4))).nlp
     values = {b: nlp.guess[b.indices] for b in switch_blocks(nlp)}
-    opts = dataclasses.replace(DEFAULT_SOLVER, nlp_solver="fatrop", max_wall_time=5.0)
+    opts = dataclasses.replace(DEFAULT_SOLVER, nlp_solver="fatrop", max_wall_time=wall)
     with nlp.fixed(values):
         got = solve(nlp, opts)
     assert got.status in (Status.MAX_TIME, Status.OPTIMAL)  # killed, or a fatrop that returns
     if got.status is Status.MAX_TIME:
-        assert "killed after 5 s" in got.return_status
+        assert message in got.return_status
 
 
 def test_unknown_nlp_solver_is_refused() -> None:

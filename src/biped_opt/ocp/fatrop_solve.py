@@ -14,8 +14,9 @@ Two differences to the IPOPT path:
   the solve infeasible when it does not;
 * fatrop takes no dual start values and no iteration callback (no stall rule, no live progress);
   its ``acceptable`` exit is switched off, so a success is a solve to ``tol``;
-* fatrop can fail to return (see :data:`TIMEOUT_BASE_S`), so each call runs in a forked child
-  process that is killed at its time limit (status ``max_time``).
+* fatrop can fail to return (see :data:`SILENCE_S`), so each call runs in a forked child
+  process that is killed when its iteration log falls silent or at its time limit (status
+  ``max_time``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import os
 import pickle
 import select
 import signal
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -70,24 +72,31 @@ _SOLVERS: dict[tuple, _Entry] = {}
 
 TIMEOUT_BASE_S = 60.0
 TIMEOUT_PER_ITERATION_S = 1.0
-"""A fatrop call runs in a forked child process and is killed after ``TIMEOUT_BASE_S +
-TIMEOUT_PER_ITERATION_S * max_iter`` seconds (or ``max_wall_time`` when set): on the rigid walk
-with (12, 4) or (8, 4) intervals fatrop 1.1.8 does not return from its first iteration and does
-not answer SIGINT, while with (24, 8) it converges in 33 iterations of 0.2 s."""
+SILENCE_S = 30.0
+"""A fatrop call runs in a forked child process that is killed when it printed no iteration
+line for ``SILENCE_S`` seconds or ran longer than ``TIMEOUT_BASE_S + TIMEOUT_PER_ITERATION_S *
+max_iter`` seconds (or ``max_wall_time`` when set): on the rigid walk with (12, 4) or (8, 4)
+intervals fatrop 1.1.8 does not return from its first iteration and does not answer SIGINT,
+while with (24, 8) it converges in 33 iterations of 0.2 s."""
 
 
-def _guarded(call: Callable[[], Any], timeout_s: float) -> tuple[str, Any]:
-    """``call()`` in a forked child: ("ok", value), ("error", message) or ("timeout", None).
-    Without ``os.fork`` the call runs in this process."""
+def _guarded(call: Callable[[], Any], timeout_s: float, echo: bool) -> tuple[str, Any]:
+    """``call()`` in a forked child whose standard output (fatrop's iteration log) comes back
+    through a pipe (to this process's stdout when ``echo``): ("ok", value), ("error", message),
+    ("timeout", None) or ("silent", None).  Without ``os.fork`` the call runs in this process."""
     if not hasattr(os, "fork"):
         try:
             return "ok", call()
         except RuntimeError as exc:
             return "error", str(exc)
     read_fd, write_fd = os.pipe()
+    log_read, log_write = os.pipe()
+    sys.stdout.flush()
     pid = os.fork()
     if pid == 0:  # child: run, send, leave without running the parent's exit handlers
         os.close(read_fd)
+        os.close(log_read)
+        os.dup2(log_write, 1)
         try:
             payload = pickle.dumps(("ok", call()))
         except BaseException as exc:  # noqa: BLE001 - reported to the parent
@@ -96,20 +105,31 @@ def _guarded(call: Callable[[], Any], timeout_s: float) -> tuple[str, Any]:
             out.write(payload)
         os._exit(0)
     os.close(write_fd)
+    os.close(log_write)
     chunks: list[bytes] = []
-    deadline = time.monotonic() + timeout_s
+    now = time.monotonic()
+    deadline, heard = now + timeout_s, now
     try:
-        with os.fdopen(read_fd, "rb", buffering=0) as inp:
-            while True:
-                left = deadline - time.monotonic()
-                ready = select.select([inp], [], [], max(left, 0.0))[0] if left > 0 else []
+        with os.fdopen(read_fd, "rb", buffering=0) as inp, os.fdopen(log_read, "rb", 0) as log:
+            streams = [inp, log]
+            while inp in streams:
+                now = time.monotonic()
+                wait = min(deadline - now, heard + SILENCE_S - now)
+                ready = select.select(streams, [], [], max(wait, 0.0))[0] if wait > 0 else []
                 if not ready:
                     os.kill(pid, signal.SIGKILL)
-                    return "timeout", None
-                chunk = inp.read(1 << 20)
-                if not chunk:
-                    break
-                chunks.append(chunk)
+                    timed_out = time.monotonic() >= deadline - 1e-3
+                    return ("timeout" if timed_out else "silent"), None
+                for stream in ready:
+                    chunk = stream.read(1 << 20)
+                    if not chunk:
+                        streams.remove(stream)
+                    elif stream is log:
+                        heard = time.monotonic()
+                        if echo:
+                            sys.stdout.write(chunk.decode(errors="replace"))
+                    else:
+                        chunks.append(chunk)
     except BaseException:  # an interrupt while waiting: the child must not outlive us
         os.kill(pid, signal.SIGKILL)
         raise
@@ -122,14 +142,15 @@ def _guarded(call: Callable[[], Any], timeout_s: float) -> tuple[str, Any]:
 
 def fatrop_options(options: SolverOptions) -> dict[str, Any]:
     """The ``fatrop`` sub-dictionary of the nlpsol options (the IPOPT-only fields are
-    ignored: linear solver, barrier strategy, multiplier step rule, warm-start pushes)."""
+    ignored: linear solver, barrier strategy, multiplier step rule, warm-start pushes).  fatrop
+    always prints its iteration log, into a pipe; it is shown when ``print_level`` > 0."""
     return {
         "tol": float(options.tol),
         "constr_viol_tol": float(options.constr_viol_tol),
         "max_iter": int(options.max_iter),
         "mu_init": float(options.mu_init),
         "acceptable_iter": 2**30,
-        "print_level": int(options.print_level),
+        "print_level": 5,  # iteration lines: the child's sign of life (see SILENCE_S)
     }
 
 
@@ -239,12 +260,15 @@ def fatrop_solve(
     if limit is None:
         limit = TIMEOUT_BASE_S + TIMEOUT_PER_ITERATION_S * int(options.max_iter)
     t0 = time.perf_counter()
-    kind, value = _guarded(call, float(limit))
+    kind, value = _guarded(call, float(limit), echo=int(options.print_level) > 0)
     wall = time.perf_counter() - t0
     if kind != "ok":
         timings = Timings(t_wall_total=wall, solver_setup=entry.setup_s)
-        status = Status.MAX_TIME if kind == "timeout" else Status.FAILED
-        message = f"fatrop killed after {limit:.0f} s" if kind == "timeout" else str(value)
+        status = Status.MAX_TIME if kind in ("timeout", "silent") else Status.FAILED
+        message = {
+            "timeout": f"fatrop killed after {limit:.0f} s",
+            "silent": f"fatrop killed after {SILENCE_S:.0f} s without an iteration",
+        }.get(kind, str(value))
         return _result(nlp, form, y0, None, None, status, message, 0, timings, 0.0, scale)
     res, st = value
     fs = st.get("fatrop", {})
