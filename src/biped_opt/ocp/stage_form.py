@@ -24,19 +24,16 @@ the copy ties.  The decision vector of the original NLP is ``y[home]``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.ocp.elements import Element, check_elements
-from biped_opt.ocp.layout import Block
-from biped_opt.ocp.problem import Impact
+from biped_opt.ocp.stage_rows import DYN, PATH, Deps, Row, Stages, classify, dependencies, stages_of
 
 __all__ = ["StageForm", "stage_form"]
-
-_PATH, _DYN = "path", "dyn"
 
 
 @dataclass
@@ -108,137 +105,6 @@ class StageForm:
 
 
 @dataclass
-class _Stages:
-    """The stages of the original variables: node states and local inputs per stage, and the
-    stage of each original variable (-1: global)."""
-
-    node: list[np.ndarray] = field(default_factory=list)
-    local: list[np.ndarray] = field(default_factory=list)
-    of_var: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-
-    def add(self, node: np.ndarray, local: np.ndarray) -> None:
-        s = len(self.node)
-        self.node.append(np.asarray(node, dtype=np.int64).reshape(-1))
-        self.local.append(np.asarray(local, dtype=np.int64).reshape(-1))
-        self.of_var[self.node[-1]] = s
-        self.of_var[self.local[-1]] = s
-
-
-def _stages(nlp) -> _Stages:
-    problem = nlp.problem
-    st = _Stages(of_var=np.full(nlp.n_w, -1, dtype=np.int64))
-    names = [ph.name for ph in problem.phases]
-    after: dict[str, object] = {}
-    for tr in problem.transitions:
-        i, j = names.index(tr.before.name), names.index(tr.after.name)
-        if j != i + 1:
-            raise ProblemDefinitionError(
-                f"stage form: transition {tr.label} joins phase {i} to {j}; only consecutive"
-                " phases in time order can be staged"
-            )
-        after[tr.before.name] = tr
-    for ph in problem.phases:
-        lay = nlp.phase_layout(ph)
-        for k in range(ph.intervals):
-            parts = (lay.xc.indices[k], lay.z.indices[k], lay.u.indices[k])
-            st.add(lay.x.indices[k], np.concatenate([np.ravel(v) for v in parts]))
-        tr = after.get(ph.name)
-        imp = nlp.variables(tr.label, Block.IMPULSE).indices if isinstance(tr, Impact) else []
-        st.add(lay.x.indices[ph.intervals], np.asarray(imp, dtype=np.int64))
-    return st
-
-
-@dataclass
-class _Row:
-    """One output of one element instance: a row of its g (``row`` >= 0) or its objective
-    term (``row`` = -1), with its stage, kind and, for a dynamics row, the next-stage variable
-    it fixes and the sign that makes that variable's coefficient +1."""
-
-    element: int
-    instance: int
-    row: int
-    stage: int
-    kind: str
-    target: int = -1
-    sign: float = 1.0
-
-
-@dataclass
-class _Deps:
-    """What one element function's outputs depend on."""
-
-    cols: list[np.ndarray]
-    f_cols: np.ndarray | None
-    g: ca.SX
-    a: ca.SX
-
-
-def _dependencies(fn: ca.Function) -> _Deps:
-    a = ca.SX.sym("a", fn.sparsity_in(0))
-    b = ca.SX.sym("b", fn.sparsity_in(1))
-    g, f = fn(a, b)
-    jt = ca.jacobian(g, a).sparsity().T
-    ci, ri = jt.colind(), jt.row()
-    cols = [np.array(ri[ci[r] : ci[r + 1]], dtype=np.int64) for r in range(g.numel())]
-    f_cols = None
-    if f.nnz() and not f.is_zero():
-        f_cols = np.array(ca.jacobian(f, a).sparsity().get_col(), dtype=np.int64)
-    return _Deps(cols, f_cols, g, a)
-
-
-def _unit_coefficient(deps: _Deps, r: int, col: int) -> float:
-    """The constant coefficient +-1 of input ``col`` in row ``r``, else 0."""
-    d = ca.jacobian(deps.g[r], deps.a[col])
-    if not d.is_constant():
-        return 0.0
-    v = float(ca.DM(d))
-    return v if abs(v) == 1.0 else 0.0
-
-
-def _classify(st: _Stages, elements: list[Element]) -> tuple[list[_Row], list[int]]:
-    """Stage and kind of every output; the first-state variables later stages use."""
-    out: list[_Row] = []
-    first_used: set[int] = set()
-    first_node = set(st.node[0].tolist())
-    node_sets = [set(n.tolist()) for n in st.node]
-    for ie, el in enumerate(elements):
-        deps = _dependencies(el.function)
-        items = list(enumerate(deps.cols))
-        if deps.f_cols is not None:
-            items.append((-1, deps.f_cols))
-        unit: dict[tuple[int, int], float] = {}
-        for inst in range(el.instances):
-            for r, c in items:
-                v = el.w_index[inst, c]
-                hs = st.of_var[v]
-                loc = hs[hs >= 0]
-                if loc.size == 0:
-                    out.append(_Row(ie, inst, r, 0, _PATH))
-                    continue
-                lo, hi = int(loc.min()), int(loc.max())
-                if lo == hi:
-                    out.append(_Row(ie, inst, r, lo, _PATH))
-                elif hi == lo + 1:
-                    nxt = v[hs == hi]
-                    row = _Row(ie, inst, r, lo, _PATH)
-                    if r >= 0 and nxt.size == 1 and int(nxt[0]) in node_sets[hi]:
-                        key = (r, int(c[np.flatnonzero(v == nxt[0])[0]]))
-                        if key not in unit:
-                            unit[key] = _unit_coefficient(deps, *key)
-                        if unit[key] != 0.0:
-                            row = _Row(ie, inst, r, lo, _DYN, int(nxt[0]), unit[key])
-                    out.append(row)
-                elif lo == 0 and set(v[hs == 0].tolist()) <= first_node:
-                    first_used.update(int(i) for i in v[hs == 0])
-                    out.append(_Row(ie, inst, r, hi, _PATH))
-                else:
-                    raise ProblemDefinitionError(
-                        f"stage form: a row of element {el.name} couples stages {lo} and {hi}"
-                    )
-    return out, sorted(first_used)
-
-
-@dataclass
 class _Layout:
     """Positions in the stage vector: originals (``home``), carried copies per stage
     (``carried[s]``, shape (n_carried,)) and next-state copies per stage (``copy[s][var]``)."""
@@ -251,7 +117,7 @@ class _Layout:
     nu: list[int]
 
 
-def _lay_out(st: _Stages, carried: np.ndarray, copies: list[list[int]], n_w: int) -> _Layout:
+def _lay_out(st: Stages, carried: np.ndarray, copies: list[list[int]], n_w: int) -> _Layout:
     n_stages = len(st.node)
     lay = _Layout(
         np.full(n_w, -1, dtype=np.int64),
@@ -306,16 +172,16 @@ def stage_form(nlp) -> StageForm:
     module docstring); raises :class:`ProblemDefinitionError` when a row cannot be staged."""
     if nlp.elements is None:
         raise ProblemDefinitionError("stage form: the NLP has no elements (a non-SX function)")
-    st = _stages(nlp)
+    st = stages_of(nlp)
     n_stages = len(st.node)
-    outputs, first = _classify(st, nlp.elements)
+    outputs, first = classify(st, nlp.elements)
     glob = np.flatnonzero(st.of_var < 0)
     carried = np.concatenate([glob, np.asarray(first, dtype=np.int64)])
-    dyn: dict[tuple[int, int], _Row] = {}
+    dyn: dict[tuple[int, int], Row] = {}
     for o in outputs:
-        if o.kind == _DYN:
+        if o.kind == DYN:
             if (o.stage, o.target) in dyn:
-                o.kind = _PATH  # a second row fixing the same state: an ordinary row
+                o.kind = PATH  # a second row fixing the same state: an ordinary row
             else:
                 dyn[(o.stage, o.target)] = o
     copies = [
@@ -324,9 +190,9 @@ def stage_form(nlp) -> StageForm:
     copies.append([])
     lay = _lay_out(st, carried, copies, nlp.n_w)
     # rows: per stage the dynamics (ordered like the next state), then the path rows
-    path_rows: list[list[_Row]] = [[] for _ in range(n_stages)]
+    path_rows: list[list[Row]] = [[] for _ in range(n_stages)]
     for o in outputs:
-        if o.kind == _PATH and o.row >= 0:
+        if o.kind == PATH and o.row >= 0:
             path_rows[o.stage].append(o)
     n_first_ties = len(first)
     row_of: dict[tuple[int, int, int], int] = {}
@@ -390,8 +256,8 @@ def stage_form(nlp) -> StageForm:
 
 def _staged_elements(
     elements: list[Element],
-    outputs: list[_Row],
-    st: _Stages,
+    outputs: list[Row],
+    st: Stages,
     lay: _Layout,
     glob: np.ndarray,
     first: list[int],
@@ -401,18 +267,18 @@ def _staged_elements(
     element, kind, rows) group of instances."""
     glob_pos = {int(v): j for j, v in enumerate(glob)}
     first_pos = {int(v): glob.size + j for j, v in enumerate(first)}
-    groups: dict[tuple[int, int, int, str], list[_Row]] = {}
+    groups: dict[tuple[int, int, int, str], list[Row]] = {}
     for o in outputs:
         groups.setdefault((o.element, o.instance, o.stage, o.kind), []).append(o)
-    by_pattern: dict[tuple, list[tuple[int, int, list[_Row]]]] = {}
+    by_pattern: dict[tuple, list[tuple[int, int, list[Row]]]] = {}
     for (ie, inst, s, kind), rows in groups.items():
         key = (ie, kind, tuple((o.row, o.sign) for o in rows))
         by_pattern.setdefault(key, []).append((inst, s, rows))
     out = []
-    deps_cache: dict[int, _Deps] = {}
+    deps_cache: dict[int, Deps] = {}
     for n, ((ie, kind, pattern), members) in enumerate(by_pattern.items()):
         el = elements[ie]
-        deps = deps_cache.setdefault(ie, _dependencies(el.function))
+        deps = deps_cache.setdefault(ie, dependencies(el.function))
         g_rows = [r for r, _ in pattern if r >= 0]
         with_f = any(r < 0 for r, _ in pattern)
         used = set()
@@ -439,12 +305,12 @@ def _staged_elements(
 
 
 def _position(
-    v: int, s: int, kind: str, st: _Stages, lay: _Layout, glob_pos: dict, first_pos: dict
+    v: int, s: int, kind: str, st: Stages, lay: _Layout, glob_pos: dict, first_pos: dict
 ) -> int:
     h = int(st.of_var[v])
     if h < 0:
         return int(lay.carried[s][glob_pos[v]])
-    if h == s or (h == s + 1 and kind == _DYN):
+    if h == s or (h == s + 1 and kind == DYN):
         return int(lay.home[v])
     if h == s + 1 and v in lay.copy[s]:
         return lay.copy[s][v]
