@@ -4,7 +4,7 @@ Markdown (:mod:`biped_opt.study.sensitivity` runs the variants and writes the fi
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from biped_opt.study.analysis import fails_verification
 from biped_opt.study.grid import Case
@@ -12,8 +12,20 @@ from biped_opt.study.headline import fmt, headline_rows, pct
 from biped_opt.study.table import Table
 from biped_opt.vocabulary import Actuation, Gait, is_converged
 
-if TYPE_CHECKING:
-    from biped_opt.study.sensitivity import Variant
+
+class Variant(Protocol):
+    """What a table row needs of a sensitivity variant
+    (:class:`biped_opt.study.sensitivity.Variant`)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def label(self) -> str: ...
+
+    @property
+    def overrides(self) -> Mapping[str, Any]: ...
+
 
 __all__ = [
     "COLUMNS",
