@@ -42,7 +42,7 @@ from biped_opt.ocp.stage_form import StageForm, stage_form
 from biped_opt.ocp.structured import NlpFunctions, element_derivatives, nlp_functions
 from biped_opt.vocabulary import Status
 
-__all__ = ["FatropResult", "fatrop_solve"]
+__all__ = ["FatropResult", "clear_fatrop_solvers", "fatrop_solve"]
 
 
 @dataclass
@@ -56,7 +56,6 @@ class FatropResult:
     return_status: str
     iterations: int
     timings: Timings
-    linear_solver_s: float
 
 
 @dataclass
@@ -138,6 +137,11 @@ def _guarded(call: Callable[[], Any], timeout_s: float, echo: bool) -> tuple[str
     if not chunks:
         return "error", "the fatrop process ended without a result"
     return pickle.loads(b"".join(chunks))
+
+
+def clear_fatrop_solvers() -> None:
+    """Forget the fatrop solvers (and stage forms) of all NLP structures."""
+    _SOLVERS.clear()
 
 
 def fatrop_options(options: SolverOptions) -> dict[str, Any]:
@@ -229,8 +233,7 @@ def fatrop_solve(
     form = entry.form
     scale = form.row_scale(row_scale)
     p = np.concatenate([nlp.c_value, scale])
-    lby, uby = form.lby.copy(), form.uby.copy()
-    lby[form.home], uby[form.home] = nlp.lbx, nlp.ubx
+    lby, uby = form.bounds(nlp.lbx, nlp.ubx)
     y0 = np.clip(form.y_from_w(x0), lby, uby)
     lbg, ubg = form.lbg * scale, form.ubg * scale
     g0 = np.asarray(entry.functions.jac_g(y0, p)[0], dtype=float).ravel()
@@ -246,7 +249,6 @@ def fatrop_solve(
             "fixed rows violated",
             0,
             Timings(t_wall_total=0.0, solver_setup=entry.setup_s),
-            0.0,
             scale,
         )
     lbg[release], ubg[release] = -np.inf, np.inf
@@ -269,7 +271,7 @@ def fatrop_solve(
             "timeout": f"fatrop killed after {limit:.0f} s",
             "silent": f"fatrop killed after {SILENCE_S:.0f} s without an iteration",
         }.get(kind, str(value))
-        return _result(nlp, form, y0, None, None, status, message, 0, timings, 0.0, scale)
+        return _result(nlp, form, y0, None, None, status, message, 0, timings, scale)
     res, st = value
     fs = st.get("fatrop", {})
     # fatrop counts its iteration 0 too (1501 at a cap of 1500); IPOPT's count does not
@@ -302,18 +304,17 @@ def fatrop_solve(
         f"fatrop return flag {flag}",
         iterations,
         timings,
-        float(fs.get("compute_sd_time", 0.0)),
         scale,
     )
 
 
-def _result(nlp, form, y, lam_y, lam_gy, status, rs, iterations, timings, sd_s, scale):
+def _result(nlp, form, y, lam_y, lam_gy, status, rs, iterations, timings, scale):
     lam_x = np.zeros(nlp.n_w) if lam_y is None else np.asarray(lam_y)[form.home]
     lam_g = np.zeros(nlp.n_g)
     if lam_gy is not None:
         orig = form.row_src >= 0
         lam_g[form.row_src[orig]] = (form.sign * np.asarray(lam_gy) * scale)[orig]
-    return FatropResult(form.w_from_y(y), lam_x, lam_g, status, rs, iterations, timings, sd_s)
+    return FatropResult(form.w_from_y(y), lam_x, lam_g, status, rs, iterations, timings)
 
 
 def _plain(value: Any) -> Any:

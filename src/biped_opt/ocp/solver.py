@@ -211,15 +211,21 @@ def _solver(
     """
     t0 = time.perf_counter()
     solver = nlpsol(nlp, options, warm)
-    if options.constraint_scaling and nlp.n_g:
-        state = solver_state(nlp)
-        if state.row_scale is None:
-            jac = solver.get_function("nlp_jac_g") if solver.has_function("nlp_jac_g") else None
-            state.row_scale = row_scaling(nlp, x0, jac)
-        scale = state.row_scale
-    else:
-        scale = np.ones(nlp.n_g)
-    return solver, scale, time.perf_counter() - t0
+    jac = solver.get_function("nlp_jac_g") if solver.has_function("nlp_jac_g") else None
+    return solver, _row_scale(nlp, options, x0, jac), time.perf_counter() - t0
+
+
+def _row_scale(
+    nlp: NLP, options: SolverOptions, x0: np.ndarray, jac: ca.Function | None
+) -> np.ndarray:
+    """The NLP's row scaling: ones without ``constraint_scaling``, else computed once per NLP
+    (at the first start point) and kept in its :class:`SolverState`."""
+    if not (options.constraint_scaling and nlp.n_g):
+        return np.ones(nlp.n_g)
+    state = solver_state(nlp)
+    if state.row_scale is None:
+        state.row_scale = row_scaling(nlp, x0, jac)
+    return state.row_scale
 
 
 def _timings(stats: dict, wall: float, setup: float) -> Timings:
@@ -301,12 +307,5 @@ def solve(
 
 def _fatrop(nlp: NLP, options: SolverOptions, x0: np.ndarray) -> Solution:
     """:func:`solve` with fatrop (primal start only; see :mod:`biped_opt.ocp.fatrop_solve`)."""
-    state = solver_state(nlp)
-    if options.constraint_scaling and nlp.n_g:
-        if state.row_scale is None:
-            state.row_scale = row_scaling(nlp, x0)
-        scale = state.row_scale
-    else:
-        scale = np.ones(nlp.n_g)
-    r = fatrop_solve(nlp, options, x0, scale)
+    r = fatrop_solve(nlp, options, x0, _row_scale(nlp, options, x0, None))
     return _solution(nlp, r.w, r.lam_x, r.lam_g, r.status, r.return_status, r.iterations, r.timings)

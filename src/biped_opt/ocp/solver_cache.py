@@ -26,6 +26,7 @@ import numpy as np
 from biped_opt.errors import SolverError
 from biped_opt.ocp import progress
 from biped_opt.ocp.element_set import ElementSet
+from biped_opt.ocp.fatrop_solve import clear_fatrop_solvers
 from biped_opt.ocp.nlp import NLP
 from biped_opt.ocp.options import Hessian, SolverOptions
 
@@ -132,8 +133,9 @@ def install_solver(nlp: NLP, options: SolverOptions, warm: bool, solver: ca.Func
 
 def clear_solver_cache() -> None:
     """Forget the solvers, derivative functions and element sets (with their compiled
-    libraries) this thread keeps.  The per-NLP :class:`SolverState` stays (see
-    :func:`clear_solver_states`)."""
+    libraries) this thread keeps, and the fatrop solvers.  The per-NLP :class:`SolverState`
+    stays (see :func:`clear_solver_states`)."""
+    clear_fatrop_solvers()
     _CACHES.solvers.clear()
     _CACHES.derivatives.clear()
     _CACHES.elements.clear()

@@ -31,7 +31,7 @@ import numpy as np
 
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.ocp.elements import Element, check_elements
-from biped_opt.ocp.stage_rows import DYN, PATH, Deps, Row, Stages, classify, dependencies, stages_of
+from biped_opt.ocp.stage_rows import DYN, PATH, Deps, Row, Stages, classify, stages_of
 
 __all__ = ["StageForm", "stage_form"]
 
@@ -44,7 +44,6 @@ class StageForm:
         nx, nu, ng: per stage (K of them) the number of states, inputs and path rows.
         src: original variable index of each entry of the stage vector y, shape (n_y,).
         home: position in y of each original variable, shape (n_w,).
-        lby, uby: bounds of y.
         row_src: original row of each stage-form row (-1 for an added row), shape (n_g,).
         sign: +1 / -1 per stage-form row: the row is ``sign * g_original[row_src]``.
         lbg, ubg: bounds of the stage-form rows.
@@ -56,8 +55,6 @@ class StageForm:
     ng: list[int]
     src: np.ndarray
     home: np.ndarray
-    lby: np.ndarray
-    uby: np.ndarray
     row_src: np.ndarray
     sign: np.ndarray
     lbg: np.ndarray
@@ -94,6 +91,13 @@ class StageForm:
         keep = (self.row_src >= 0) & ~self.dynamics_rows()
         out[keep] = np.asarray(scale, dtype=float)[self.row_src[keep]]
         return out
+
+    def bounds(self, lbx: np.ndarray, ubx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of y from the original bounds: on the originals (a global's on its first
+        copy); the other copies are free."""
+        lby, uby = np.full(self.n_y, -np.inf), np.full(self.n_y, np.inf)
+        lby[self.home], uby[self.home] = lbx, ubx
+        return lby, uby
 
     def y_from_w(self, w: np.ndarray) -> np.ndarray:
         """The stage vector of an original decision vector (copies take its values)."""
@@ -174,16 +178,18 @@ def stage_form(nlp) -> StageForm:
         raise ProblemDefinitionError("stage form: the NLP has no elements (a non-SX function)")
     st = stages_of(nlp)
     n_stages = len(st.node)
-    outputs, first = classify(st, nlp.elements)
+    outputs, first, deps = classify(st, nlp.elements)
     glob = np.flatnonzero(st.of_var < 0)
     carried = np.concatenate([glob, np.asarray(first, dtype=np.int64)])
     dyn: dict[tuple[int, int], Row] = {}
     for o in outputs:
         if o.kind == DYN:
             if (o.stage, o.target) in dyn:
-                o.kind = PATH  # a second row fixing the same state: an ordinary row
-            else:
-                dyn[(o.stage, o.target)] = o
+                raise ProblemDefinitionError(
+                    f"stage form: two rows of stage {o.stage} fix the same next state"
+                    f" (variable {o.target}); a Riccati solver needs one dynamics row per state"
+                )
+            dyn[(o.stage, o.target)] = o
     copies = [
         [int(v) for v in st.node[s + 1] if (s, int(v)) not in dyn] for s in range(n_stages - 1)
     ]
@@ -194,7 +200,6 @@ def stage_form(nlp) -> StageForm:
     for o in outputs:
         if o.kind == PATH and o.row >= 0:
             path_rows[o.stage].append(o)
-    n_first_ties = len(first)
     row_of: dict[tuple[int, int, int], int] = {}
     row_src: list[int] = []
     sign: list[float] = []
@@ -230,9 +235,9 @@ def stage_form(nlp) -> StageForm:
                 copy_rows.append(len(row_src))
                 row_src.append(-1)
                 sign.append(1.0)
-            n_path += n_first_ties
+            n_path += len(first)
         ng.append(n_path)
-    elements = _staged_elements(nlp.elements, outputs, st, lay, glob, first, row_of)
+    elements = _staged_elements(nlp.elements, deps, outputs, st, lay, glob, first, row_of)
     if copy_pairs:
         elements.append(_copy_element("stage_copy", copy_pairs, copy_rows))
     n_y, n_g = len(lay.src), len(row_src)
@@ -245,17 +250,14 @@ def stage_form(nlp) -> StageForm:
     lbg[orig] = np.where(neg, -hi, lo)
     ubg[orig] = np.where(neg, -lo, hi)
     src = np.asarray(lay.src, dtype=np.int64)
-    lby, uby = np.full(n_y, -np.inf), np.full(n_y, np.inf)
-    lby[lay.home], uby[lay.home] = nlp.lbx, nlp.ubx
-    lby[lay.carried[0][: glob.size]] = nlp.lbx[glob]
-    uby[lay.carried[0][: glob.size]] = nlp.ubx[glob]
     return StageForm(
-        lay.nx, lay.nu, ng, src, lay.home, lby, uby, row_src_a, sign_a, lbg, ubg, elements, order
+        lay.nx, lay.nu, ng, src, lay.home, row_src_a, sign_a, lbg, ubg, elements, order
     )
 
 
 def _staged_elements(
     elements: list[Element],
+    deps: list[Deps],
     outputs: list[Row],
     st: Stages,
     lay: _Layout,
@@ -275,15 +277,13 @@ def _staged_elements(
         key = (ie, kind, tuple((o.row, o.sign) for o in rows))
         by_pattern.setdefault(key, []).append((inst, s, rows))
     out = []
-    deps_cache: dict[int, Deps] = {}
     for n, ((ie, kind, pattern), members) in enumerate(by_pattern.items()):
-        el = elements[ie]
-        deps = deps_cache.setdefault(ie, dependencies(el.function))
+        el, dep = elements[ie], deps[ie]
         g_rows = [r for r, _ in pattern if r >= 0]
         with_f = any(r < 0 for r, _ in pattern)
         used = set()
         for r, _ in pattern:
-            used.update((deps.cols[r] if r >= 0 else deps.f_cols).tolist())
+            used.update((dep.cols[r] if r >= 0 else dep.f_cols).tolist())
         used_a = np.array(sorted(used), dtype=np.int64)
         fn = _restricted(el.function, used_a, [(r, sg) for r, sg in pattern if r >= 0], with_f)
         w_rows, c_rows, r_rows = [], [], []

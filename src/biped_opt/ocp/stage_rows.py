@@ -114,14 +114,14 @@ def unit_coefficient(deps: Deps, r: int, col: int) -> float:
     return v if abs(v) == 1.0 else 0.0
 
 
-def classify(st: Stages, elements: list[Element]) -> tuple[list[Row], list[int]]:
-    """Stage and kind of every output; the first-state variables later stages use."""
+def classify(st: Stages, elements: list[Element]) -> tuple[list[Row], list[int], list[Deps]]:
+    """Stage and kind of every output; the first-state variables later stages use; the
+    dependencies of each element function."""
     out: list[Row] = []
     first_used: set[int] = set()
-    first_node = set(st.node[0].tolist())
     node_sets = [set(n.tolist()) for n in st.node]
-    for ie, el in enumerate(elements):
-        deps = dependencies(el.function)
+    all_deps = [dependencies(el.function) for el in elements]
+    for ie, (el, deps) in enumerate(zip(elements, all_deps, strict=True)):
         items = list(enumerate(deps.cols))
         if deps.f_cols is not None:
             items.append((-1, deps.f_cols))
@@ -147,11 +147,11 @@ def classify(st: Stages, elements: list[Element]) -> tuple[list[Row], list[int]]
                         if unit[key] != 0.0:
                             row = Row(ie, inst, r, lo, DYN, int(nxt[0]), unit[key])
                     out.append(row)
-                elif lo == 0 and set(v[hs == 0].tolist()) <= first_node:
+                elif lo == 0 and set(v[hs == 0].tolist()) <= node_sets[0]:
                     first_used.update(int(i) for i in v[hs == 0])
                     out.append(Row(ie, inst, r, hi, PATH))
                 else:
                     raise ProblemDefinitionError(
                         f"stage form: a row of element {el.name} couples stages {lo} and {hi}"
                     )
-    return out, sorted(first_used)
+    return out, sorted(first_used), all_deps

@@ -105,6 +105,20 @@ def stage_attempts(
     return attempts
 
 
+def _ordered_attempts(
+    solver: SolverOptions, settings: StagedSettings, stages: list
+) -> list[tuple[str, SolverOptions]]:
+    """:func:`stage_attempts`, with the attempt that solved the stage before (the suffix of the
+    last record, when that record converged) moved to the front."""
+    attempts = stage_attempts(solver, settings)
+    solved = bool(stages) and stages[-1].get("status") in ("optimal", "acceptable")
+    last = stages[-1]["stage"] if solved else ""
+    for k, (suffix, _) in enumerate(attempts):
+        if k and last.endswith(suffix):
+            return [attempts[k]] + attempts[:k] + attempts[k + 1 :]
+    return attempts
+
+
 def switch_blocks(nlp: NLP) -> list[VariableBlock]:
     """The two duration blocks whose boundary time :func:`staged_solve` optimises: those of a
     problem of exactly two phases, both of free duration; else empty."""
@@ -209,20 +223,7 @@ def _solve_with_fallback(
     converges (with the adaptive barrier strategy: a capped first attempt, fatrop, then the
     monotone strategy with the full iteration budget); the options that solved the stage before
     go first."""
-    attempts = stage_attempts(solver, settings)
-    for k, (suffix, _) in enumerate(attempts):
-        if (
-            k
-            and stages
-            and stages[-1]["stage"].endswith(suffix)
-            and stages[-1]["status"]
-            in (
-                "optimal",
-                "acceptable",
-            )
-        ):  # the stage before converged with these options: start with them
-            attempts = [attempts[k]] + attempts[:k] + attempts[k + 1 :]
-            break
+    attempts = _ordered_attempts(solver, settings, stages)
     sol = None
     for suffix, opts in attempts:
         sol = solve(nlp, opts, initial_guess=x0, warm_start=warm_start)
@@ -243,12 +244,7 @@ class _SwitchSearch:
     def __init__(self, nlp, solver, durations, bounds, stages, calls, settings) -> None:
         self.nlp, self.durations, self.stages, self.calls = nlp, durations, stages, calls
         self.settings = settings
-        attempts = stage_attempts(solver, settings)
-        self.order = [opts for _, opts in attempts]
-        for k, (suffix, _) in enumerate(attempts):
-            if k and stages and stages[-1]["stage"].endswith(suffix):
-                # the stage before needed these options: start with them
-                self.order = [self.order[k]] + self.order[:k] + self.order[k + 1 :]
+        self.order = [opts for _, opts in _ordered_attempts(solver, settings, stages)]
         self.bounds = [(float(lo[0]), float(hi[0])) for lo, hi in bounds]
         self.d_idx = [int(b.indices[0]) for b in durations]
 
