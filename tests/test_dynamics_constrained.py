@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from scipy.linalg import null_space
-from test_dynamics_support import close_loops, four_bar_biped, softlegs
+from test_dynamics_support import close_loops, four_bar_biped, softlegs, softlegs_long_lever
 
 from biped_opt.dynamics import (
     ConstrainedDynamics,
@@ -26,7 +26,11 @@ from biped_opt.errors import BackendError, UnknownNameError
 
 N_STATES = 50
 
-ROBOTS = {"four_bar_biped": four_bar_biped, "softlegs": softlegs}
+ROBOTS = {
+    "four_bar_biped": four_bar_biped,
+    "softlegs": softlegs,
+    "softlegs_long_lever": softlegs_long_lever,
+}
 
 ARMATURE = RotorInertia.ARMATURE  # the rigid model these checks were written for
 

@@ -277,6 +277,13 @@ def softlegs():
     return load_robot("softlegs")
 
 
+def softlegs_long_lever():
+    """SoftLegs with the ankle four-bar's foot lever 1.25 times as long (not a parallelogram)."""
+    from biped_opt.model import load_robot
+
+    return load_robot("softlegs", loop_lever_scale=1.25)
+
+
 def close_loops(robot, contacts, q: np.ndarray, v: np.ndarray, iters: int = 30):
     """Project (q, v) onto the loop closures by moving the passive joints only.
 

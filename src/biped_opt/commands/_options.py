@@ -131,10 +131,11 @@ ACTUATOR_OPTIONS = (
 def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = False) -> None:
     """Add the robot options every command spells the same way.
 
-    ``--robot``, ``--foot``, ``--pair``, ``--sagittal-reduction``, ``--srdf`` and the actuator
+    ``--robot``, ``--foot``, ``--pair``, ``--sagittal-reduction``, ``--srdf``, the actuator
     options ``--motor-inertia``, ``--motor-damping``, ``--torque-limit`` (each one value for
-    every actuator, and/or ``JOINT=VALUE`` repeated).  ``positional`` also accepts the robot as
-    an optional positional ROBOT (``biped-opt describe softlegs``), the same as ``--robot``.
+    every actuator, and/or ``JOINT=VALUE`` repeated) and ``--loop-lever-scale``.
+    ``positional`` also accepts the robot as an optional positional ROBOT (``biped-opt describe
+    softlegs``), the same as ``--robot``.
     """
     group = parser.add_argument_group(
         "robot",
@@ -183,6 +184,15 @@ def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = Fals
             metavar=JOINT_VALUE,
             help=f"{what}: one value for every actuator, or JOINT=VALUE (repeat)",
         )
+    group.add_argument(
+        "--loop-lever-scale",
+        type=float,
+        default=None,
+        metavar="S",
+        help="factor > 0 on the output lever of every <constraint> loop (SoftLegs: the ankle "
+        "four-bar's foot lever; the foot then turns 1/S times as fast as the crank); default 1, "
+        "the URDF's linkage",
+    )
 
 
 def robot_name(args: argparse.Namespace) -> str:
@@ -213,6 +223,7 @@ def robot_options(args: argparse.Namespace) -> dict[str, Any]:
         "motor_inertia": getattr(args, "motor_inertia", None),
         "motor_damping": getattr(args, "motor_damping", None),
         "torque_limit": getattr(args, "torque_limit", None),
+        "loop_lever_scale": getattr(args, "loop_lever_scale", None),
     }
 
 
@@ -227,6 +238,7 @@ def load_robot_from_options(options: dict[str, Any]) -> Robot:
         options.get("motor_inertia"),
         options.get("motor_damping"),
         options.get("torque_limit"),
+        options.get("loop_lever_scale"),
     )
     return load_robot(options.get("robot") or "softlegs", **kwargs)
 

@@ -98,6 +98,8 @@ def _refuse_robot_options(args: argparse.Namespace) -> None:
         for name in ("foot", "pair", "srdf", "motor_inertia", "motor_damping", "torque_limit")
         if getattr(args, name, None)
     ] + (["--sagittal-reduction"] if args.sagittal is not None else [])
+    if args.loop_lever_scale is not None:
+        given.append("--loop-lever-scale")
     if given:
         raise ProblemDefinitionError(
             f"bench measures --robot as its files describe it and does not take {given}; "

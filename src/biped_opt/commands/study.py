@@ -42,13 +42,14 @@ Sensitivity (--sensitivity [--variants NAME ...]): solve the grid once per model
 each changing one choice the paper does not state from the default: default, armature (rigid
 rotor inertia as joint armature), velocity-6 and velocity-15 (joint and motor speed limit 6 / 15
 rad/s instead of the URDF's 10), phase-0.02 (minimum phase fraction 0.02 instead of 0.08),
-foot-0.8 and foot-1.2 (heel and toe offsets of the feet scaled by 0.8 / 1.2).  Each variant is
+foot-0.8 and foot-1.2 (heel and toe offsets of the feet scaled by 0.8 / 1.2), lever-0.8 and
+lever-1.25 (the ankle four-bar's foot lever scaled by 0.8 / 1.25: a 1.25:1 / 0.8:1 foot-to-crank
+rate instead of the parallelogram's 1:1).  Each variant is
 an ordinary study in DIR/variants/<name>/ (resumable the same way); DIR/SENSITIVITY.md and
 DIR/sensitivity.json hold one row per variant with the headline numbers (v_wr rigid/soft, v_RS,
 max walking saving, converged running speeds).  Reduce the grid with --gaits, --actuations,
---speeds, --clearances; --rotor-inertia, --velocity-limit, --min-phase-fraction and
---foot-length-scale must stay at their defaults (the variants set them).  The ankle four-bar
-ratio is not varied.
+--speeds, --clearances; --rotor-inertia, --velocity-limit, --min-phase-fraction,
+--foot-length-scale and --loop-lever-scale must stay at their defaults (the variants set them).
 
 The exit status is 0 when the study ran (whatever the cases' statuses), 130 on Ctrl-C.
 
@@ -196,6 +197,7 @@ def _settings(args: argparse.Namespace, ro: dict) -> StudySettings:
         motor_inertia=tuple(args.motor_inertia or ()),
         motor_damping=tuple(args.motor_damping or ()),
         torque_limit=tuple(args.torque_limit or ()),
+        loop_lever_scale=1.0 if args.loop_lever_scale is None else args.loop_lever_scale,
         intervals=intervals_from_args(args),
         degree=args.degree,
         max_iter=args.max_iter,

@@ -22,6 +22,7 @@ from biped_opt.model import urdf_extensions as ux
 from biped_opt.model import urdf_rewrite, validation
 from biped_opt.model.actuators import ActuatorOverrides, JointValues, resolve_actuators
 from biped_opt.model.feet import find_feet
+from biped_opt.model.loop_levers import check_lever_scale, scale_loop_levers
 from biped_opt.model.planar import BASE_JOINTS
 from biped_opt.model.reference import reference_vector, solve_reference
 from biped_opt.model.resources import example_robot_data_dir, resolve_robot
@@ -53,6 +54,7 @@ def load_robot(
     motor_damping: JointValues = None,
     torque_limit: JointValues = None,
     mirrored_inertia: bool = True,
+    loop_lever_scale: float = 1.0,
 ) -> Robot:
     """Load a robot as a planar model.
 
@@ -72,8 +74,12 @@ def load_robot(
     :mod:`biped_opt.model.actuators` for the full order.
     mirrored_inertia: require mirrored link inertias on the two legs (see
     :func:`biped_opt.model.validation.check_robot`; off only for a slightly asymmetric robot).
+    loop_lever_scale: factor > 0 on the output lever of every ``<constraint>`` loop (SoftLegs:
+    the foot lever of the ankle four-bar, so the foot turns 1/scale times as fast as the crank
+    near the zero posture; :mod:`biped_opt.model.loop_levers`); 1: the URDF's linkage.
     Invalid robots (:mod:`biped_opt.model.validation`) raise a RobotDescriptionError subclass.
     """
+    loop_lever_scale = check_lever_scale(loop_lever_scale)
     path, kind = resolve_robot(source)
     desc = ux.read_urdf(path)
     validation.check_description(desc)
@@ -84,7 +90,8 @@ def load_robot(
 
     built = _planar_model(desc, path, reduce)
     model = built.model
-    loops = _add_loops(model, desc.constraints, path)
+    constraints = scale_loop_levers(model, desc.constraints, loop_lever_scale, path)
+    loops = _add_loops(model, constraints, path)
 
     overrides = ActuatorOverrides(torque_limit, motor_inertia, motor_damping)
     actuated, actuators = resolve_actuators(model, desc, built.locked, overrides, srdf, path)
@@ -107,6 +114,7 @@ def load_robot(
         locked_joints=tuple(built.locked),
         source=kind,
         link_masses=masses,
+        loop_lever_scale=loop_lever_scale,
         _visual_builder=_visual_builder(built, path),
     )
     validation.check_robot(robot, mirrored_inertia=mirrored_inertia)

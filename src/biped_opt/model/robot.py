@@ -118,6 +118,7 @@ class Robot:
     locked_joints: tuple[str, ...] = ()
     source: str = ""
     link_masses: dict[str, float] = field(default_factory=dict)
+    loop_lever_scale: float = 1.0
     _q_reference: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     _visual_builder: object = field(default=None, repr=False)
     _visual_model: pin.GeometryModel | None = field(default=None, repr=False)

@@ -3,7 +3,8 @@
 A robot is written down as text in ``result.json``'s ``robot_args`` and in a study's settings, so
 that it can be loaded again.  The strings are those the CLI's robot options take (``--foot``,
 ``--pair``, ``--sagittal-reduction``, ``--srdf``, ``--motor-inertia``, ``--motor-damping``,
-``--torque-limit``; the argparse part is :mod:`biped_opt.commands._options`)::
+``--torque-limit``, ``--loop-lever-scale``; the argparse part is
+:mod:`biped_opt.commands._options`)::
 
     robot_arguments(["left=foot_a", "right=foot_b"], ["hip_a:hip_b", "knee_a:knee_b"])
 """
@@ -65,11 +66,13 @@ def robot_arguments(
     motor_inertia: Sequence[str] | None = None,
     motor_damping: Sequence[str] | None = None,
     torque_limit: Sequence[str] | None = None,
+    loop_lever_scale: float | None = None,
 ) -> dict[str, Any]:
     """Keyword arguments of :func:`biped_opt.load_robot` from the CLI option strings.
 
     The actuator values are ``["VALUE"]`` (every actuator) and/or ``["JOINT=VALUE", ...]``
-    (see :func:`biped_opt.model.actuators.parse_joint_values`)."""
+    (see :func:`biped_opt.model.actuators.parse_joint_values`); ``loop_lever_scale`` None or 1
+    leaves the URDF's loops as they are."""
     kwargs: dict[str, Any] = {}
     if feet:
         kwargs["feet"] = [parse_foot(f) for f in feet]
@@ -87,4 +90,6 @@ def robot_arguments(
         values = parse_joint_values("--" + name.replace("_", "-"), items)
         if values is not None:
             kwargs[name] = values
+    if loop_lever_scale is not None and float(loop_lever_scale) != 1.0:
+        kwargs["loop_lever_scale"] = float(loop_lever_scale)
     return kwargs

@@ -3,7 +3,8 @@
 ``result.json`` keeps under ``robot_record`` how the robot was loaded: its source (``builtin``,
 ``example-robot-data`` or ``file``), the name to look it up by (built-in and example-robot-data
 robots), the absolute URDF path, the SHA-256 of the URDF file, and the feet, joint pairs and
-sagittal reduction that :func:`biped_opt.load_robot` was given (explicitly or by default), so
+sagittal reduction and loop lever scale that :func:`biped_opt.load_robot` was given (explicitly
+or by default), so
 that ``biped-opt play`` rebuilds the same model from any working directory.  For a user URDF
 the result folder also holds a copy, ``robot.urdf``, used when the original file is gone.
 """
@@ -48,6 +49,7 @@ def robot_record(robot: Robot) -> dict[str, Any]:
         ],
         "pairs": [list(p) for p in sym.joint_pairs] + [[c, c] for c in sym.central_joints],
         "sagittal_reduction": bool(robot.locked_joints),
+        "loop_lever_scale": float(robot.loop_lever_scale),
     }
 
 
@@ -61,6 +63,7 @@ def _load_arguments(record: dict[str, Any]) -> dict[str, Any]:
         else None,
         "joint_pairs": [tuple(p) for p in pairs] if pairs else None,
         "sagittal_reduction": bool(record.get("sagittal_reduction")),
+        "loop_lever_scale": float(record.get("loop_lever_scale", 1.0)),
         # a viewer needs the kinematics only; the inertia symmetry was checked at solve time
         "mirrored_inertia": False,
     }

@@ -6,7 +6,9 @@ its speed, the converged rigid and soft running speeds) rest on choices of ours:
 inertia model (``rotor_inertia``), the joint and motor speed bound (``velocity_limit``; SoftLegs'
 URDF: 10 rad/s), the shortest phase (``min_phase_fraction``, 0.08 of the half period) and the
 length of the feet (``foot_length_scale``: the heel and toe offsets, i.e. the centre-of-pressure
-range and the clearance points, scaled; the foot's inertia unchanged).
+range and the clearance points, scaled; the foot's inertia unchanged) and the ankle four-bar's
+transmission ratio (``loop_lever_scale``: the foot lever scaled, SoftLegs' 1:1 parallelogram
+becoming a 1:s transmission; :mod:`biped_opt.model.loop_levers`).
 
 :data:`VARIANTS` lists named variants, each a set of :class:`StudySettings` field overrides that
 changes one choice from the default.  :func:`run_sensitivity` solves the same grid once per
@@ -14,8 +16,6 @@ variant with :func:`~biped_opt.study.runner.run_study` into ``<out>/variants/<na
 folder is an ordinary study: it resumes, and an interrupted run loses no finished case), then
 writes one table, a row per variant and the headline numbers as columns, the default's row
 first: ``<out>/SENSITIVITY.md`` and ``<out>/sensitivity.json``.
-
-Not varied here: the ankle four-bar ratio (it needs URDF variants of the linkage).
 """
 
 from __future__ import annotations
@@ -54,7 +54,13 @@ MARKDOWN_FILE = "SENSITIVITY.md"
 JSON_FILE = "sensitivity.json"
 
 #: The modelling choices a variant may override (the :class:`StudySettings` fields).
-VARIED_FIELDS = ("rotor_inertia", "velocity_limit", "min_phase_fraction", "foot_length_scale")
+VARIED_FIELDS = (
+    "rotor_inertia",
+    "velocity_limit",
+    "min_phase_fraction",
+    "foot_length_scale",
+    "loop_lever_scale",
+)
 
 
 @dataclass(frozen=True)
@@ -66,7 +72,7 @@ class Variant:
         label: what the row changes, in words (with units).
         overrides: :class:`StudySettings` fields and their values (empty for the default;
             ``velocity_limit`` in rad/s, ``min_phase_fraction`` a fraction of T_h,
-            ``foot_length_scale`` a factor).
+            ``foot_length_scale`` and ``loop_lever_scale`` factors).
     """
 
     name: str
@@ -97,6 +103,10 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("phase-0.02", "minimum phase fraction 0.02", {"min_phase_fraction": 0.02}),
     Variant("foot-0.8", "feet 0.8 times as long (heel and toe)", {"foot_length_scale": 0.8}),
     Variant("foot-1.2", "feet 1.2 times as long (heel and toe)", {"foot_length_scale": 1.2}),
+    Variant("lever-0.8", "ankle four-bar foot lever 0.8 times as long", {"loop_lever_scale": 0.8}),
+    Variant(
+        "lever-1.25", "ankle four-bar foot lever 1.25 times as long", {"loop_lever_scale": 1.25}
+    ),
 )
 """The variants, default first; each other one changes one choice of the default."""
 

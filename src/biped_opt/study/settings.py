@@ -11,6 +11,7 @@ from biped_opt.errors import ProblemDefinitionError
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.model import Robot
 from biped_opt.model.loader import load_robot
+from biped_opt.model.loop_levers import check_lever_scale
 from biped_opt.model.robot_spec import robot_arguments
 from biped_opt.vocabulary import Backend, RotorInertia
 
@@ -32,6 +33,8 @@ class StudySettings:
         sagittal: lock the joints that leave the x-z plane (None: loader default).
         srdf: SRDF with ``<rotor_params>`` (None: none); motor_inertia, motor_damping,
             torque_limit: ``--motor-inertia`` ... option strings (``"VALUE"``, ``"JOINT=VALUE"``).
+        loop_lever_scale: factor on the output lever of every closed loop (SoftLegs: the ankle
+            four-bar's transmission ratio; :mod:`biped_opt.model.loop_levers`), 1: the URDF's.
         intervals: collocation intervals of (first phase, second phase); None: the gait
             defaults (walk (24, 8), run (6, 30)).
         degree: collocation polynomial degree c.
@@ -56,6 +59,7 @@ class StudySettings:
     motor_inertia: tuple[str, ...] = ()
     motor_damping: tuple[str, ...] = ()
     torque_limit: tuple[str, ...] = ()
+    loop_lever_scale: float = 1.0
     intervals: tuple[int, int] | None = None
     degree: int = 3
     max_iter: int = 1500
@@ -84,6 +88,7 @@ class StudySettings:
                     f"{self.intervals!r}"
                 )
             object.__setattr__(self, "intervals", iv)
+        object.__setattr__(self, "loop_lever_scale", check_lever_scale(self.loop_lever_scale))
         if int(self.degree) < 1:
             raise ProblemDefinitionError(f"degree must be >= 1, got {self.degree!r}")
         if int(self.max_iter) < 0:
@@ -131,6 +136,7 @@ def load_study_robot(robot: str, settings: StudySettings) -> Robot:
     """The robot ``robot`` loaded with the settings' feet/pairs/sagittal options, cached."""
     actuators = tuple(getattr(settings, name) for name in _ACTUATOR_OPTIONS)
     key = (robot, settings.feet, settings.pairs, settings.sagittal, settings.srdf, actuators)
+    key += (settings.loop_lever_scale,)
     if key not in _ROBOTS:
         kwargs = robot_arguments(
             list(settings.feet),
@@ -138,6 +144,7 @@ def load_study_robot(robot: str, settings: StudySettings) -> Robot:
             settings.sagittal,
             settings.srdf,
             *(list(a) for a in actuators),
+            settings.loop_lever_scale,
         )
         _ROBOTS[key] = load_robot(robot, **kwargs)
     return _ROBOTS[key]
