@@ -10,6 +10,7 @@ reaches the original optimum, and so does fatrop.
 from __future__ import annotations
 
 import dataclasses
+import io
 
 import casadi as ca
 import numpy as np
@@ -20,6 +21,7 @@ from biped_opt.gaits.builder import GaitOptions, build_gait
 from biped_opt.gaits.solve import DEFAULT_SOLVER
 from biped_opt.model import load_robot
 from biped_opt.ocp import SolverOptions, solve
+from biped_opt.ocp.progress import LogLines, ProgressPrinter, reporting
 from biped_opt.ocp.stage_form import stage_form
 from biped_opt.ocp.staged import switch_blocks
 from biped_opt.ocp.structured import element_derivatives, nlp_functions
@@ -103,11 +105,20 @@ def test_fatrop_reaches_the_ipopt_optimum(robot) -> None:
     cost."""
     nlp = build_gait(robot, "walk", "rigid", 0.4, 0.01).nlp
     values = {b: nlp.guess[b.indices] for b in switch_blocks(nlp)}
+    stream = io.StringIO()
     with nlp.fixed(values):
         ref = solve(nlp, DEFAULT_SOLVER)
-        got = solve(nlp, dataclasses.replace(DEFAULT_SOLVER, nlp_solver="fatrop"))
+        with reporting(ProgressPrinter(stream, interval=0.0)):
+            got = solve(nlp, dataclasses.replace(DEFAULT_SOLVER, nlp_solver="fatrop"))
     assert ref.status is Status.OPTIMAL
     assert got.status is Status.OPTIMAL, got.return_status
+    # progress lines from fatrop's iteration log, one per line of it: 0, 1, ... (its log also
+    # shows the converged point as one more line than the iterations reported)
+    lines = stream.getvalue().splitlines()
+    assert all("stage 1 (fatrop) iteration" in line for line in lines)
+    numbers = [int(line.split("iteration")[1].split()[0]) for line in lines]
+    assert numbers == list(range(len(lines)))
+    assert got.iterations + 1 <= len(lines) <= got.iterations + 2
     assert got.cost == pytest.approx(ref.cost, rel=1e-5)
     assert got.max_constraint_violation <= 1e-7
     assert np.all(np.isfinite(got.lam_g)) and np.all(np.isfinite(got.lam_x))
@@ -144,6 +155,24 @@ def test_a_fatrop_call_that_does_not_return_is_killed(
     assert got.status in (Status.MAX_TIME, Status.OPTIMAL)  # killed, or a fatrop that returns
     if got.status is Status.MAX_TIME:
         assert message in got.return_status
+
+
+def test_log_lines_read_an_iteration_table_in_chunks() -> None:
+    log = (
+        "This program contains Fatrop\niter    objective   inf_pr   inf_du lg(mu)\n"
+        "   0  0.00000000e+00 3.18e+00 1.00e+00   -1.0\n   1  8.7685e-04 3.06e+00 4.9e+00"
+        "   -1.0\n  12  6.0879e-02 2.24e-09 2.6e+02   -1.0\nTotal time 1.0 s\n"
+    )
+    stream = io.StringIO()
+    with reporting(ProgressPrinter(stream, interval=0.0)) as printer:
+        printer.start("fatrop")
+        reader = LogLines()
+        for i in range(0, len(log), 7):  # chunks that cut lines anywhere
+            reader.feed(log[i : i + 7])
+    lines = stream.getvalue().splitlines()
+    assert [line.split("iteration")[1].split()[0] for line in lines] == ["0", "1", "12"]
+    assert "objective 6.087900e-02  constraint violation 2.24e-09" in lines[-1]
+    LogLines().feed(log)  # no printer: nothing happens
 
 
 def test_unknown_nlp_solver_is_refused() -> None:

@@ -12,7 +12,8 @@ Two differences to the IPOPT path:
   equality (dual regularisation at every iteration, 1500 iterations without convergence on the
   rigid walk's first stage), so such a row is released when the start satisfies it and makes
   the solve infeasible when it does not;
-* fatrop takes no dual start values and no iteration callback (no stall rule, no live progress);
+* fatrop takes no dual start values and no iteration callback (no stall rule; the progress
+  lines are read from its iteration log);
   its ``acceptable`` exit is switched off, so a success is a solve to ``tol``;
 * fatrop can fail to return (see :data:`SILENCE_S`), so each call runs in a forked child
   process that is killed when its iteration log falls silent or at its time limit (status
@@ -21,6 +22,7 @@ Two differences to the IPOPT path:
 
 from __future__ import annotations
 
+import ctypes
 import os
 import pickle
 import select
@@ -35,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from biped_opt.errors import SolverError
+from biped_opt.ocp import progress
 from biped_opt.ocp.nlp import NLP
 from biped_opt.ocp.options import SolverOptions
 from biped_opt.ocp.solution import Timings
@@ -79,10 +82,28 @@ intervals fatrop 1.1.8 does not return from its first iteration and does not ans
 while with (24, 8) it converges in 33 iterations of 0.2 s."""
 
 
-def _guarded(call: Callable[[], Any], timeout_s: float, echo: bool) -> tuple[str, Any]:
+def _line_buffered_stdout() -> ctypes.CDLL | None:
+    """Make C's stdout line-buffered (a pipe is block-buffered: the log would come in 4 kB
+    pieces, and its tail never); the C library, or None where it cannot be reached."""
+    try:
+        libc = ctypes.CDLL(None)
+        stdout = ctypes.c_void_p.in_dll(libc, "stdout")
+        libc.setvbuf(stdout, None, 1, 0)  # _IOLBF
+    except (OSError, ValueError, AttributeError):
+        return None
+    return libc
+
+
+def _guarded(
+    call: Callable[[], Any],
+    timeout_s: float,
+    echo: bool,
+    on_log: Callable[[str], None] | None = None,
+) -> tuple[str, Any]:
     """``call()`` in a forked child whose standard output (fatrop's iteration log) comes back
-    through a pipe (to this process's stdout when ``echo``): ("ok", value), ("error", message),
-    ("timeout", None) or ("silent", None).  Without ``os.fork`` the call runs in this process."""
+    through a pipe (to this process's stdout when ``echo``, and to ``on_log`` in chunks):
+    ("ok", value), ("error", message), ("timeout", None) or ("silent", None).  Without
+    ``os.fork`` the call runs in this process."""
     if not hasattr(os, "fork"):
         try:
             return "ok", call()
@@ -96,10 +117,16 @@ def _guarded(call: Callable[[], Any], timeout_s: float, echo: bool) -> tuple[str
         os.close(read_fd)
         os.close(log_read)
         os.dup2(log_write, 1)
+        # casadi prints through Python's sys.stdout, C code through C's: both into the pipe
+        sys.stdout = open(1, "w", buffering=1, closefd=False)  # noqa: SIM115
+        libc = _line_buffered_stdout()
         try:
             payload = pickle.dumps(("ok", call()))
         except BaseException as exc:  # noqa: BLE001 - reported to the parent
             payload = pickle.dumps(("error", str(exc)))
+        sys.stdout.flush()
+        if libc is not None:
+            libc.fflush(None)  # os._exit does not flush C's buffers
         with os.fdopen(write_fd, "wb") as out:
             out.write(payload)
         os._exit(0)
@@ -125,8 +152,11 @@ def _guarded(call: Callable[[], Any], timeout_s: float, echo: bool) -> tuple[str
                         streams.remove(stream)
                     elif stream is log:
                         heard = time.monotonic()
+                        text = chunk.decode(errors="replace")
                         if echo:
-                            sys.stdout.write(chunk.decode(errors="replace"))
+                            sys.stdout.write(text)
+                        if on_log is not None:
+                            on_log(text)
                     else:
                         chunks.append(chunk)
     except BaseException:  # an interrupt while waiting: the child must not outlive us
@@ -262,7 +292,10 @@ def fatrop_solve(
     if limit is None:
         limit = TIMEOUT_BASE_S + TIMEOUT_PER_ITERATION_S * int(options.max_iter)
     t0 = time.perf_counter()
-    kind, value = _guarded(call, float(limit), echo=int(options.print_level) > 0)
+    bounds = (lby, uby, lbg, ubg, np.ones(lbg.size))
+    with progress.observing("fatrop", *bounds):
+        log = progress.LogLines()
+        kind, value = _guarded(call, float(limit), int(options.print_level) > 0, log.feed)
     wall = time.perf_counter() - t0
     if kind != "ok":
         timings = Timings(t_wall_total=wall, solver_setup=entry.setup_s)

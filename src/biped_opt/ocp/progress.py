@@ -4,7 +4,8 @@ Every solver made by :func:`biped_opt.ocp.solve` carries an IPOPT iteration call
 ``casadi.Callback`` given as nlpsol's ``iteration_callback``, one per problem size).  It records
 each iterate's objective and constraint violation in the call's :class:`Observation` (where a
 :class:`~biped_opt.ocp.stall.StallRule` may stop the call) and prints them when a
-:class:`ProgressPrinter` is active in the calling thread::
+:class:`ProgressPrinter` is active in the calling thread (a fatrop call, which takes no
+callback, reports the lines of its iteration log through :class:`LogLines`)::
 
     with reporting(ProgressPrinter()):        # lines on stderr, at most one a second
         solve_gait(robot, request)
@@ -30,7 +31,8 @@ import numpy as np
 
 from biped_opt.ocp.stall import StallRule
 
-__all__ = ["Observation", "ProgressPrinter", "iteration_callback", "note", "observing", "reporting"]
+__all__ = ["LogLines", "Observation", "ProgressPrinter", "iteration_callback", "note"]
+__all__ += ["observing", "reporting"]
 
 
 class ProgressPrinter:
@@ -154,6 +156,34 @@ def observing(
         yield observation
     finally:
         _STATE.observation = previous
+
+
+class LogLines:
+    """Feeds an iteration log (IPOPT-style table: iteration, objective, primal infeasibility,
+    ...), given in chunks of text, to the active printer, if any; other lines are skipped.
+
+    fatrop's primal infeasibility is that of the row-scaled constraints, so its lines show
+    that, not the unscaled violation of the IPOPT lines."""
+
+    def __init__(self) -> None:
+        self.printer = _STATE.printer
+        self._tail = ""
+
+    def feed(self, text: str) -> None:
+        """Take the next chunk of the log."""
+        if self.printer is None:
+            return
+        lines = (self._tail + text).split("\n")
+        self._tail = lines.pop()
+        for line in lines:
+            fields = line.split()
+            if len(fields) < 3 or not fields[0].isdigit():
+                continue
+            try:
+                objective, violation = float(fields[1]), float(fields[2])
+            except ValueError:
+                continue
+            self.printer.iteration(int(fields[0]), objective, violation)
 
 
 class _IterationCallback(ca.Callback):
