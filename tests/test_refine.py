@@ -18,12 +18,17 @@ from biped_opt.ocp.solution import Status
 from biped_opt.results import GaitResult
 
 
-def _fake_result(k_bounds: dict, drift: float, status=Status.OPTIMAL) -> GaitResult:
+def _fake_result(
+    k_bounds: dict, drift: float, status=Status.OPTIMAL, loop_gap: float | None = None
+) -> GaitResult:
+    verification = {"resim_drift_local": drift}
+    if loop_gap is not None:
+        verification["loop_gap"] = loop_gap
     meta = {
         "status": status.value,
         "gait": "walk",
         "active_bounds": {"stiffness": k_bounds},
-        "verification": {"resim_drift_local": drift},
+        "verification": verification,
     }
     return GaitResult(meta=meta, solution=None)
 
@@ -50,6 +55,17 @@ def test_only_a_cap_below_the_physical_bound_triggers_refinement():
     assert "drift" in _refine_reasons(drifting, GaitOptions(), Refinement())[0]
     failed = _fake_result({"hip": on_cap}, drift=1.0, status=Status.MAX_ITER)
     assert _refine_reasons(failed, GaitOptions(), Refinement()) == []
+
+
+def test_an_open_loop_triggers_refinement():
+    """A loop gap above the verification limit (a general four-bar at degree 3) asks for a
+    finer mesh; within the limit, or not measured, it does not."""
+    free = {"value": 5.0, "lower": 1.0, "upper": 8.6, "active": None, "multiplier": 0.0}
+    opened = _fake_result({"ankle": free}, drift=1e-5, loop_gap=8e-8)
+    assert _refine_reasons(opened, GaitOptions(), Refinement()) == ["loop gap 8e-08 m > 1e-08 m"]
+    for gap in (1e-9, None):
+        closed = _fake_result({"ankle": free}, drift=1e-5, loop_gap=gap)
+        assert _refine_reasons(closed, GaitOptions(), Refinement()) == []
 
 
 def test_the_finer_mesh_raises_the_stiffness_cap_as_the_stability_function_says():

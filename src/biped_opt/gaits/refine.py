@@ -6,8 +6,13 @@ the mesh, not from the robot: when the optimum sits on it, the reported stiffnes
 artefacts of the discretisation.  :func:`solve_resolved` re-solves such a gait on finer meshes,
 each warm-started from the last, until
 
-* no stiffness sits on a cap below the physical bound ``GaitOptions.stiffness_bounds[1]``, and
-* the local re-simulation drift is at most :data:`RESOLVED_DRIFT`,
+* no stiffness sits on a cap below the physical bound ``GaitOptions.stiffness_bounds[1]``,
+* the local re-simulation drift is at most :data:`RESOLVED_DRIFT`, and
+* every closed loop stays within :data:`~biped_opt.results.verification.LOOP_GAP_LIMIT` at
+  every interval-boundary and collocation state (the loops enter the collocated dynamics at
+  the acceleration level: a linkage whose closure is linear in the joint angles, such as
+  SoftLegs' parallelogram ankles, stays closed to round-off, a general four-bar only to the
+  scheme's stage order, which a higher degree raises),
 
 or the refinement budget is spent (then the result says so).  Refinement raises the
 collocation degree first (Radau degree 3 -> 5 resolves ``omega h`` up to 3.83 instead of 1.41
@@ -29,6 +34,7 @@ from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import GaitRequest, solve_gait
 from biped_opt.ocp import SolverOptions
 from biped_opt.results import GaitResult
+from biped_opt.results.verification import LOOP_GAP_LIMIT
 from biped_opt.vocabulary import Gait, Status
 
 RESOLVED_DRIFT = 1e-3
@@ -88,6 +94,12 @@ def _doubled(options: GaitOptions, gait: Gait | str) -> tuple[int, ...]:
     return tuple(2 * n for n in options.phase_intervals(gait))
 
 
+def _loop_gap(result: GaitResult) -> float | None:
+    """The result's largest loop-closure gap [m] (None when not measured)."""
+    v = result.verification
+    return None if v is None or v.loop_gap is None else float(v.loop_gap)
+
+
 def _round_record(result: GaitResult, options: GaitOptions, reasons: list[str]) -> dict:
     """One entry of ``meta["mesh_refinement"]``."""
     return {
@@ -97,6 +109,7 @@ def _round_record(result: GaitResult, options: GaitOptions, reasons: list[str]) 
         "cot": result.cot,
         "stiffness": result.meta.get("stiffness"),
         "resim_drift_local": _drift(result),
+        "loop_gap": _loop_gap(result),
         "refine_because": reasons,
     }
 
@@ -124,7 +137,7 @@ def solve_resolved(
         The last result, verified, with ``meta["mesh_refinement"]``: one record per solve
         (intervals, degree, status, cot, stiffness, drift, what triggered the next round) and
         ``meta["resolved"]``: True when the last solve is optimal with no stiffness on a mesh
-        cap and a drift within the limit.
+        cap, a drift within the limit and its loops closed.
     """
     options = _start_mesh(options or GaitOptions(), warm_start, request.gait)
     refinement = refinement or Refinement()
@@ -165,6 +178,9 @@ def _refine_reasons(result: GaitResult, options: GaitOptions, refinement: Refine
     reasons = [f"stiffness {label} on the mesh cap" for label in capped_stiffness(result, options)]
     if _drift(result) > refinement.drift_limit:
         reasons.append(f"re-simulation drift {_drift(result):.2g} > {refinement.drift_limit:g}")
+    gap = _loop_gap(result)
+    if gap is not None and gap > LOOP_GAP_LIMIT:
+        reasons.append(f"loop gap {gap:.2g} m > {LOOP_GAP_LIMIT:g} m")
     return reasons
 
 
