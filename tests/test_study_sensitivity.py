@@ -153,7 +153,7 @@ def test_write_sensitivity_files(tmp_path):
     assert [line.split("|")[1].strip() for line in table] == ["**default**", "**armature**"]
     assert "| walk-rigid-v0.300-f0.010 | 0.2 | 0.2 |" in md
     assert "| run-rigid-v0.600-f0.010 | 0.3 | — |" in md
-    assert "Not varied: the ankle four-bar ratio" in md
+    assert "Each variant's full report: `variants/<variant>/REPORT.md`." in md
     saved = json.loads((tmp_path / "sensitivity.json").read_text(encoding="utf-8"))
     assert saved == json.loads(json.dumps(data))
     assert [r["variant"] for r in saved["rows"]] == ["default", "armature"]

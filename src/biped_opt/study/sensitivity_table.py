@@ -274,7 +274,6 @@ def sensitivity_markdown(
     lines += _cot_lines(cot or {}, [r["variant"] for r in rows], unverified or {})
     lines += [
         "",
-        "Not varied: the ankle four-bar ratio (it needs URDF variants of the linkage).",
         "Each variant's full report: `variants/<variant>/REPORT.md`.",
     ]
     return "\n".join(lines) + "\n"
