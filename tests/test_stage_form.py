@@ -178,3 +178,22 @@ def test_log_lines_read_an_iteration_table_in_chunks() -> None:
 def test_unknown_nlp_solver_is_refused() -> None:
     with pytest.raises(SolverError, match="nlp_solver must be one of"):
         SolverOptions(nlp_solver="knitro")
+
+
+def test_the_time_limit_follows_the_pace_of_the_log() -> None:
+    """A fatrop call may run TIMEOUT_BASE_S + max_iter x 1 s, or, once its log shows slower
+    iterations, max_iter x twice their pace; max_wall_time overrides both."""
+    import biped_opt.ocp.fatrop_solve as fsolve
+
+    opts = SolverOptions(max_iter=300)
+    assert fsolve.time_limit(opts) == pytest.approx(fsolve.TIMEOUT_BASE_S + 300.0)
+    assert fsolve.time_limit(opts, 0.2) == pytest.approx(fsolve.TIMEOUT_BASE_S + 300.0)
+    assert fsolve.time_limit(opts, 3.0) == pytest.approx(fsolve.TIMEOUT_BASE_S + 1800.0)
+    assert fsolve.time_limit(dataclasses.replace(opts, max_wall_time=7.0), 3.0) == 7.0
+    ticks = iter([0.0, 3.0, 6.0, 9.0])
+    log = LogLines(clock=lambda: next(ticks))
+    assert log.pace() is None
+    log.feed("   0  1.0e+00 1.0e+00\n   1  9.0e-01 5.0e-01\n")
+    assert log.count == 2 and log.pace() == pytest.approx(3.0)
+    log.feed("   2  8.0e-01 2.0e-01\nnot a line\n   3  7.0e-01 1.0e-01\n")
+    assert log.count == 4 and log.pace() == pytest.approx(3.0)

@@ -45,7 +45,7 @@ from biped_opt.ocp.stage_form import StageForm, stage_form
 from biped_opt.ocp.structured import NlpFunctions, element_derivatives, nlp_functions
 from biped_opt.vocabulary import Status
 
-__all__ = ["FatropResult", "clear_fatrop_solvers", "fatrop_solve"]
+__all__ = ["FatropResult", "clear_fatrop_solvers", "fatrop_solve", "time_limit"]
 
 
 @dataclass
@@ -74,12 +74,27 @@ _SOLVERS: dict[tuple, _Entry] = {}
 
 TIMEOUT_BASE_S = 60.0
 TIMEOUT_PER_ITERATION_S = 1.0
+PACE_MARGIN = 2.0
 SILENCE_S = 30.0
 """A fatrop call runs in a forked child process that is killed when it printed no iteration
-line for ``SILENCE_S`` seconds or ran longer than ``TIMEOUT_BASE_S + TIMEOUT_PER_ITERATION_S *
-max_iter`` seconds (or ``max_wall_time`` when set): on the rigid walk with (12, 4) or (8, 4)
-intervals fatrop 1.1.8 does not return from its first iteration and does not answer SIGINT,
-while with (24, 8) it converges in 33 iterations of 0.2 s."""
+line for ``SILENCE_S`` seconds or ran longer than :func:`time_limit` (``max_wall_time`` when set):
+on the rigid walk with (12, 4) or (8, 4) intervals fatrop 1.1.8 does not return from its first
+iteration and does not answer SIGINT, while with (24, 8) it converges in 33 iterations of 0.2 s
+(and on the soft walk's (48, 16) degree-5 mesh in 56 iterations of 3 s)."""
+
+
+def time_limit(options: SolverOptions, pace: float | None = None) -> float:
+    """How long [s] a fatrop call may run: ``options.max_wall_time`` when set, else
+    ``TIMEOUT_BASE_S`` plus ``max_iter`` iterations at ``TIMEOUT_PER_ITERATION_S`` or, once
+    the log has shown the pace [s per iteration], at ``PACE_MARGIN`` times that pace when it
+    is slower: a call that keeps iterating is not cut short on a large mesh, and one that
+    stops printing is caught by ``SILENCE_S``."""
+    if options.max_wall_time is not None:
+        return float(options.max_wall_time)
+    per = TIMEOUT_PER_ITERATION_S
+    if pace is not None:
+        per = max(per, PACE_MARGIN * pace)
+    return TIMEOUT_BASE_S + per * int(options.max_iter)
 
 
 def _line_buffered_stdout() -> ctypes.CDLL | None:
@@ -96,13 +111,14 @@ def _line_buffered_stdout() -> ctypes.CDLL | None:
 
 def _guarded(
     call: Callable[[], Any],
-    timeout_s: float,
+    timeout_s: float | Callable[[], float],
     echo: bool,
     on_log: Callable[[str], None] | None = None,
 ) -> tuple[str, Any]:
     """``call()`` in a forked child whose standard output (fatrop's iteration log) comes back
     through a pipe (to this process's stdout when ``echo``, and to ``on_log`` in chunks):
-    ("ok", value), ("error", message), ("timeout", None) or ("silent", None).  Without
+    ("ok", value), ("error", message), ("timeout", None) or ("silent", None).  ``timeout_s``
+    [s from the start] may be a function, asked again after every piece of the log.  Without
     ``os.fork`` the call runs in this process."""
     if not hasattr(os, "fork"):
         try:
@@ -133,13 +149,14 @@ def _guarded(
     os.close(write_fd)
     os.close(log_write)
     chunks: list[bytes] = []
-    now = time.monotonic()
-    deadline, heard = now + timeout_s, now
+    limit = timeout_s if callable(timeout_s) else (lambda: float(timeout_s))
+    start = heard = time.monotonic()
     try:
         with os.fdopen(read_fd, "rb", buffering=0) as inp, os.fdopen(log_read, "rb", 0) as log:
             streams = [inp, log]
             while inp in streams:
                 now = time.monotonic()
+                deadline = start + limit()
                 wait = min(deadline - now, heard + SILENCE_S - now)
                 ready = select.select(streams, [], [], max(wait, 0.0))[0] if wait > 0 else []
                 if not ready:
@@ -288,15 +305,17 @@ def fatrop_solve(
         arrays = {k: np.asarray(res[k], dtype=float).ravel() for k in ("x", "lam_x", "lam_g")}
         return arrays, _plain(entry.solver.stats())
 
-    limit = options.max_wall_time
-    if limit is None:
-        limit = TIMEOUT_BASE_S + TIMEOUT_PER_ITERATION_S * int(options.max_iter)
     t0 = time.perf_counter()
     bounds = (lby, uby, lbg, ubg, np.ones(lbg.size))
     with progress.observing("fatrop", *bounds):
         log = progress.LogLines()
-        kind, value = _guarded(call, float(limit), int(options.print_level) > 0, log.feed)
+
+        def budget() -> float:
+            return time_limit(options, log.pace())
+
+        kind, value = _guarded(call, budget, int(options.print_level) > 0, log.feed)
     wall = time.perf_counter() - t0
+    limit = time_limit(options, log.pace())
     if kind != "ok":
         timings = Timings(t_wall_total=wall, solver_setup=entry.setup_s)
         status = Status.MAX_TIME if kind in ("timeout", "silent") else Status.FAILED

@@ -159,20 +159,23 @@ def observing(
 
 
 class LogLines:
-    """Feeds an iteration log (IPOPT-style table: iteration, objective, primal infeasibility,
-    ...), given in chunks of text, to the active printer, if any; other lines are skipped.
+    """Reads an iteration log (IPOPT-style table: iteration, objective, primal infeasibility,
+    ...) given in chunks of text: counts its iteration lines, times them (:meth:`pace`) and
+    feeds them to the printer active when it was made, if any; other lines are skipped.
 
     fatrop's primal infeasibility is that of the row-scaled constraints, so its lines show
     that, not the unscaled violation of the IPOPT lines."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self.printer = _STATE.printer
+        self.clock = clock
+        self.count = 0
+        self._first: float | None = None
+        self._last: float | None = None
         self._tail = ""
 
     def feed(self, text: str) -> None:
         """Take the next chunk of the log."""
-        if self.printer is None:
-            return
         lines = (self._tail + text).split("\n")
         self._tail = lines.pop()
         for line in lines:
@@ -183,7 +186,19 @@ class LogLines:
                 objective, violation = float(fields[1]), float(fields[2])
             except ValueError:
                 continue
-            self.printer.iteration(int(fields[0]), objective, violation)
+            now = self.clock()
+            self._first = now if self._first is None else self._first
+            self._last = now
+            self.count += 1
+            if self.printer is not None:
+                self.printer.iteration(int(fields[0]), objective, violation)
+
+    def pace(self) -> float | None:
+        """Seconds per iteration between the first and the last iteration line (None before
+        two lines)."""
+        if self.count < 2 or self._first is None or self._last is None:
+            return None
+        return (self._last - self._first) / (self.count - 1)
 
 
 class _IterationCallback(ca.Callback):
