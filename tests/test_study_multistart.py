@@ -26,7 +26,7 @@ from biped_opt.study.multistart import (
     multistart_summary,
     run_multistart,
 )
-from biped_opt.study.starts import SOFT_STIFFNESS_GUESSES, ColdStart
+from biped_opt.study.starts import SAME_AS_COLD, SOFT_STIFFNESS_GUESSES, ColdStart
 from biped_opt.study.sweep import CaseResult, PayloadIO, case_path, run_sweep
 
 FACTOR = {"A": 1.0, "B": 0.8, "C": 0.5}
@@ -515,6 +515,56 @@ def test_soft_cases_get_cold_starts_with_other_stiffness_guesses(tmp_path):
     calls = (tmp_path / "calls.log").read_text().splitlines()
     run_multistart(soft, solver, tmp_path, rounds=2, workers=1, load_result=load_fake)
     assert (tmp_path / "calls.log").read_text().splitlines() == calls  # nothing solved again
+
+
+@dataclass
+class RepeatingStiffnessSolver(StiffnessBasinSolver):
+    """As StiffnessBasinSolver, but at speeds below ``slow`` a stiffness guess is clipped to
+    the default start (``same_start``)."""
+
+    slow: float = 0.25
+
+    def same_start(self, case: Case, start: ColdStart) -> bool:
+        return case.speed < self.slow
+
+
+def test_a_cold_start_that_repeats_the_default_is_recorded_not_solved(tmp_path):
+    soft = build_grid(gaits=["walk"], actuations=["soft"], speeds=[0.2, 0.3], clearances=[0])
+    solver = RepeatingStiffnessSolver(str(tmp_path / "calls.log"))
+    run_sweep(soft, solver, tmp_path, workers=1, progress=False, payload_io=FAKE_PAYLOAD)
+    summary = run_multistart(soft, solver, tmp_path, rounds=2, workers=1, load_result=load_fake)
+    calls = [json.loads(line) for line in (tmp_path / "calls.log").read_text().splitlines()]
+    label = f"cold k0={SOFT_STIFFNESS_GUESSES[0]:g}"
+    slow, fast = soft
+    assert [slow.id, label] not in calls and [fast.id, label] in calls
+    rec = json.loads(case_path(tmp_path, slow).read_text())
+    (entry,) = [e for e in rec["starts"] if e["origin"] == label]
+    assert entry["status"] == SAME_AS_COLD and entry["cot"] is None and not entry["verified"]
+    records = {c.id: json.loads(case_path(tmp_path, c).read_text()) for c in soft}
+    solved = multistart_summary(records)["starts_solved"]
+    assert solved == sum(len(r["starts"]) - 1 for r in records.values()) - 1
+    assert summary["starts_solved"] >= 1
+    # a second run records nothing new and solves nothing
+    before = (tmp_path / "calls.log").read_text()
+    run_multistart(soft, solver, tmp_path, rounds=2, workers=1, load_result=load_fake)
+    assert (tmp_path / "calls.log").read_text() == before
+    again = json.loads(case_path(tmp_path, slow).read_text())
+    assert [e["origin"] for e in again["starts"]].count(label) == 1
+
+
+def test_same_cold_start_compares_the_clipped_stiffness_guesses():
+    """SoftLegs' soft walk on the default mesh: at 0.1 m/s every pair's cap is below 5 N m/rad,
+    so k0 = 5 and the default 20 are the same start; at 0.4 m/s the hip and knee caps are
+    above 5 and they differ.  Rigid cases and other overrides are never the same start."""
+    from biped_opt.study.gait_case import same_cold_start
+
+    settings = StudySettings()
+    k5 = ColdStart("cold k0=5", (("stiffness_guess", 5.0),))
+    assert same_cold_start(Case("walk", "soft", 0.1, 0.01), k5, settings)
+    assert not same_cold_start(Case("walk", "soft", 0.4, 0.01), k5, settings)
+    assert not same_cold_start(Case("walk", "rigid", 0.1, 0.01), k5, settings)
+    other = ColdStart("other", (("stiffness_guess", 5.0), ("friction", 0.5)))
+    assert not same_cold_start(Case("walk", "soft", 0.1, 0.01), other, settings)
 
 
 def test_solve_case_applies_the_cold_start_overrides(monkeypatch):

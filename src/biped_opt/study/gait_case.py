@@ -21,7 +21,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from biped_opt.errors import ResultFileError
+from biped_opt.gaits.builder import build_gait
 from biped_opt.gaits.refine import solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
 from biped_opt.results import GaitResult
@@ -30,6 +33,7 @@ from biped_opt.study.chain import CaseResult
 from biped_opt.study.grid import Case
 from biped_opt.study.payloads import PayloadIO
 from biped_opt.study.settings import StudySettings, load_study_robot
+from biped_opt.vocabulary import Actuation
 
 __all__ = [
     "DRIFT_LIMIT",
@@ -40,6 +44,7 @@ __all__ = [
     "case_record",
     "load_case_result",
     "result_dir",
+    "same_cold_start",
     "solve_case",
 ]
 
@@ -161,6 +166,27 @@ class CaseSolver:
 
     def __call__(self, case: Case, warm_start: Any) -> CaseResult:
         return solve_case(case, warm_start, self.settings)
+
+    def same_start(self, case: Case, start: ColdStart) -> bool:
+        """Whether ``start`` is the case's default cold start once its guess is clipped to the
+        bounds: a stiffness guess above every pair's mesh cap (slow soft gaits) becomes the
+        caps, as the default guess does, and the solve would repeat the cold one."""
+        return same_cold_start(case, start, self.settings)
+
+
+def same_cold_start(case: Case, start: ColdStart, settings: StudySettings) -> bool:
+    """See :meth:`CaseSolver.same_start` (only a ``stiffness_guess`` override is compared)."""
+    overrides = dict(start.overrides)
+    if case.actuation != Actuation.SOFT or set(overrides) != {"stiffness_guess"}:
+        return False
+    options = settings.gait_options()
+    robot = load_study_robot(case.robot, settings)
+    gp = build_gait(robot, case.gait, case.actuation, case.speed, case.clearance, options)
+    (k,) = [p for p in gp.problem.parameters if p.name == "stiffness"]
+    lo, hi = (np.asarray(a, dtype=float) for a in k.arrays()[:2])
+    mine = np.clip(float(overrides["stiffness_guess"]), lo, hi)
+    default = np.clip(float(options.stiffness_guess), lo, hi)
+    return bool(np.array_equal(mine, default))
 
 
 # ----------------------------------------------------------------------------------------------

@@ -86,6 +86,7 @@ from biped_opt.study.promote import promote
 from biped_opt.study.starts import (
     DRIFT_LIMIT,
     MAX_INTERRUPTIONS,
+    SAME_AS_COLD,
     best_dir,
     candidate_starts,
     chain_cot,
@@ -283,7 +284,8 @@ def multistart_summary(
     """The multi-start numbers of a study from its case records (by case id).
 
     Keys: ``polished_cases`` (records with ``starts``), ``starts_solved`` (starts beyond the
-    chain's), ``improved_cases`` (verified chain result replaced by a cheaper one),
+    chain's, without those recorded as the cold start's repeats), ``improved_cases``
+    (verified chain result replaced by a cheaper one),
     ``rescued_cases`` (chain result not verified, replaced by a verified one),
     ``gains`` (``{case id: relative CoT gain [-]}`` of the improved cases), ``max_gain``,
     ``median_gain`` [-] or None, and ``violations_before``: the relaxation violations
@@ -298,7 +300,7 @@ def multistart_summary(
         if not isinstance(starts, list):
             continue
         polished += 1
-        solved += len(starts) - 1
+        solved += sum(1 for s in starts[1:] if s.get("status") != SAME_AS_COLD)
         if not int(rec.get("best_start") or 0):
             continue
         chain_value, cot = chain_cot(rec), finite(rec.get("cot"))

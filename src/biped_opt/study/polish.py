@@ -24,6 +24,7 @@ from biped_opt.study.starts import (
     CHAIN,
     COLD,
     MAX_INTERRUPTIONS,
+    SAME_AS_COLD,
     STARTED,
     STARTS_DIR,
     best_dir,
@@ -204,8 +205,33 @@ def _adopt(record: dict[str, Any], new: Mapping[str, Any], i: int, neighbour) ->
     return out
 
 
+def _repeats_cold(task: CaseTask, start: ColdStart) -> bool:
+    """Whether the solve function says ``start`` is the case's default cold start (its
+    ``same_start(case, start)``, when it has one; a check that fails counts as no)."""
+    same = getattr(task.solve_case, "same_start", None)
+    if same is None:
+        return False
+    try:
+        return bool(same(task.case, start))
+    except Exception:  # noqa: BLE001 - cannot tell: the start is solved
+        return False
+
+
+def _record_repeat(task: CaseTask, record: dict[str, Any], origin: str, start: ColdStart) -> None:
+    key = f"{origin}|{start.label}"
+    if _find(record["starts"], key) is not None:
+        return
+    entry = {"key": key, "origin": origin, "source": None, "status": SAME_AS_COLD}
+    entry.update(cot=None, verified=False, improved_by=None, round=task.round)
+    record["starts"].append(entry)
+    write_case_record(Path(task.out_dir), task.case, record)
+
+
 def _run_start(task: CaseTask, record: dict[str, Any], origin: str, neighbour) -> tuple[dict, bool]:
     """Solve one start of the case if not tried yet; returns (record, solved)."""
+    if isinstance(neighbour, ColdStart) and _repeats_cold(task, neighbour):
+        _record_repeat(task, record, origin, neighbour)
+        return record, False
     key, folder = _source(task, neighbour)
     if key is None:
         return record, False

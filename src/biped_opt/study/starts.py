@@ -23,6 +23,7 @@ __all__ = [
     "ColdStart",
     "DRIFT_LIMIT",
     "MAX_INTERRUPTIONS",
+    "SAME_AS_COLD",
     "STARTED",
     "STARTS_DIR",
     "best_dir",
@@ -45,6 +46,9 @@ STARTS_DIR = "starts"
 CHAIN = "chain"
 COLD = "cold"
 STARTED = "started"
+SAME_AS_COLD = "same start as cold"
+"""Status of a cold start whose guess, clipped to the case's bounds, is the default cold
+start's: it is recorded, not solved."""
 
 
 SOFT_STIFFNESS_GUESSES: tuple[float, ...] = (5.0,)
