@@ -30,7 +30,8 @@ Outputs in DIR:
   results/<case id>/ each solved gait (result.json + result.npz; `biped-opt play` reads it)
 
 Multi-start (--multistart [--rounds N]): after the sweep, every case is solved again from
-several starts: cold (a soft case also cold with a stiffness guess of 5 N m/rad), warm from both
+several starts: cold (a soft case also cold with a stiffness guess of 5 N m/rad, recorded as the
+same start when the mesh's stiffness caps clip it to the default one), warm from both
 speed neighbours and warm from the next looser and stricter clearance; each keeps its cheapest
 verified optimum (converged, re-simulation drift within the limit), and its record lists every
 start (origin, status, CoT, verified, gain over the chain).  Passes repeat, at most N times
