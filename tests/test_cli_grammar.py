@@ -97,6 +97,14 @@ def test_soft_solve_without_motor_inertia_names_the_options(capsys, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("extra", [[], ["--refine", "--no-verify"]])
+def test_mesh_check_needs_a_verified_refinement(capsys, tmp_path, extra):
+    code = main(["solve", "--mesh-check", *extra, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "give it with --refine" in err
+    assert not (tmp_path / "o").exists()
+
+
 def test_bench_refuses_robot_options_it_cannot_honour(capsys, tmp_path):
     code = main(["bench", "--out", str(tmp_path / "b.json"), *ROBOT[:6]])
     assert code == 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from biped_opt.gaits.builder import GaitOptions, build_gait
 from biped_opt.gaits.refine import (
@@ -100,3 +101,94 @@ def test_a_refined_warm_start_lends_its_final_mesh():
     assert _start_mesh(GaitOptions(), seed, "run") == GaitOptions()
     plain = GaitResult(meta={"gait": "walk"}, solution=None)
     assert _start_mesh(GaitOptions(), plain, "walk") == GaitOptions()
+
+
+def test_a_mesh_checked_warm_start_lends_the_mesh_it_was_checked_against():
+    from biped_opt.gaits.refine import _start_mesh
+
+    rounds = [
+        {"intervals": [48, 16], "degree": 5},
+        {"intervals": [96, 32], "degree": 5, "mesh_change": {"cot": 0.002, "stiffness": 0.01}},
+    ]
+    seed = GaitResult(meta={"gait": "walk", "mesh_refinement": rounds}, solution=None)
+    o = _start_mesh(GaitOptions(), seed, "walk")
+    assert (o.intervals, o.degree) == ((48, 16), 5)
+
+
+def _round(intervals, degree, cot, k, status="optimal"):
+    return {
+        "intervals": list(intervals),
+        "degree": degree,
+        "status": status,
+        "cot": cot,
+        "stiffness": {"hip": k[0], "knee": k[1]},
+    }
+
+
+def test_mesh_independence_needs_the_same_degree_on_half_the_intervals():
+    """The standard soft walk's rounds: (48, 16) -> (96, 32) changes the CoT by 1.7 % and the
+    hip stiffness by 10 % (refine again); (96, 32) -> (192, 64) by 0.24 % and 0.7 % (done)."""
+    from biped_opt.gaits.refine import _mesh_reason, mesh_changes
+
+    r48 = _round((48, 16), 5, 0.19974, (252.6, 14.55))
+    r96 = _round((96, 32), 5, 0.19632, (279.19, 14.55))
+    r192 = _round((192, 64), 5, 0.19584, (281.09, 14.55))
+    c, k = mesh_changes(r48, r96)
+    assert c == pytest.approx(0.01712, rel=1e-3) and k == pytest.approx(0.1053, rel=1e-3)
+    assert "1.71%" in _mesh_reason([r48, r96]) and r96["mesh_change"]["stiffness"] == k
+    assert _mesh_reason([r48, r96, r192]) is None
+    assert r192["mesh_change"]["cot"] == pytest.approx(0.00244, rel=1e-2)
+    # a degree change, no earlier round, or an earlier round that failed: not checked yet
+    d3 = _round((48, 16), 3, 0.19974, (252.6, 14.55))
+    failed = _round((48, 16), 5, 0.3, (1.0, 1.0), status="max_iter")
+    for history in ([d3, r96], [r96], [failed, r96]):
+        assert "not checked yet" in _mesh_reason(list(history))
+    assert (
+        mesh_changes(
+            _round((24, 8), 3, 0.2, (1, 1)) | {"stiffness": None}, _round((48, 16), 3, 0.21, (1, 1))
+        )[1]
+        == 0.0
+    )
+
+
+def test_mesh_checked_refinement_doubles_the_intervals_until_two_solves_agree(monkeypatch):
+    """solve_resolved with mesh_check: once nothing else asks for refinement it doubles the
+    intervals at the same degree until the CoT and stiffness agree with the round before."""
+    import biped_opt.gaits.refine as refine
+
+    cots = {(24, 8): 0.30, (48, 16): 0.20, (96, 32): 0.1985, (192, 64): 0.1983}
+    seen = []
+
+    def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
+        iv = options.phase_intervals("walk")
+        seen.append((iv, options.degree))
+        meta = {
+            "status": "optimal",
+            "gait": "walk",
+            "cot": cots[iv],
+            "stiffness": {"hip": 10.0},
+            "active_bounds": {"stiffness": {}},
+            "verification": {"resim_drift_local": 1e-6, "loop_gap": 1e-12},
+        }
+        return GaitResult(meta=meta, solution=None)
+
+    monkeypatch.setattr(refine, "solve_gait", fake_solve)
+    request = refine.GaitRequest("walk", "soft", 0.4, 0.01)
+    options = GaitOptions(degree=5)
+    checked = Refinement(max_rounds=4, mesh_check=True)
+    r = refine.solve_resolved(None, request, options, refinement=checked)
+    assert seen == [((24, 8), 5), ((48, 16), 5), ((96, 32), 5)]
+    assert r.meta["mesh_independent"] and r.meta["resolved"]
+    rounds = r.meta["mesh_refinement"]
+    assert "not checked yet" in rounds[0]["refine_because"][0]
+    assert "33.33%" in rounds[1]["refine_because"][0]
+    assert rounds[2]["refine_because"] == [] and rounds[2]["mesh_change"]["cot"] < 0.01
+    # the budget spent before the meshes agree: not independent, not resolved
+    seen.clear()
+    short = Refinement(max_rounds=1, mesh_check=True)
+    r = refine.solve_resolved(None, request, options, refinement=short)
+    assert len(seen) == 2 and not r.meta["mesh_independent"] and not r.meta["resolved"]
+    # without mesh_check the first round stands
+    seen.clear()
+    r = refine.solve_resolved(None, request, options)
+    assert len(seen) == 1 and r.meta["resolved"] and "mesh_independent" not in r.meta

@@ -582,3 +582,29 @@ def test_solve_case_applies_the_cold_start_overrides(monkeypatch):
     with pytest.raises(RuntimeError, match="stop here"):
         gait_case.solve_case(Case("walk", "soft", 0.3, 0.0), start, StudySettings(refine=False))
     assert seen["options"].stiffness_guess == 5.0 and seen["warm_start"] is None
+
+
+def test_mesh_check_settings_reach_the_refinement(monkeypatch):
+    from biped_opt.gaits.refine import MESH_CHECK_ROUNDS
+    from biped_opt.study import gait_case
+
+    seen = {}
+
+    def fake_resolved(robot, request, options, solver, warm_start=None, refinement=None):
+        seen["refinement"] = refinement
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(gait_case, "solve_resolved", fake_resolved)
+    monkeypatch.setattr(gait_case, "load_study_robot", lambda name, settings: None)
+    case = Case("walk", "soft", 0.3, 0.0)
+    for settings, expected in ((StudySettings(), None), (StudySettings(mesh_check=True), True)):
+        with pytest.raises(RuntimeError, match="stop here"):
+            gait_case.solve_case(case, None, settings)
+        r = seen["refinement"]
+        if expected is None:
+            assert r is None
+        else:
+            assert r.mesh_check and r.max_rounds == MESH_CHECK_ROUNDS
+    with pytest.raises(ProblemDefinitionError, match="mesh_check refines further"):
+        StudySettings(mesh_check=True, refine=False)
+    assert StudySettings.from_dict({}).mesh_check is False

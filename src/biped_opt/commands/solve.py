@@ -12,9 +12,10 @@ Soft actuation optimises one stiffness per joint pair and needs a positive motor
 every actuator (--motor-inertia, --srdf or the URDF).  Without --warm-start a soft gait is
 seeded by the rigid gait of the same stride; --warm-start takes a result of either actuation.
 With --refine the mesh is refined until no stiffness sits on a mesh-derived cap and the
-re-simulation drift is <= 1e-3 (biped_opt.gaits.refine; minutes for a soft gait); without it the
-verdict names a stiffness that sits on such a cap (then the stiffness and the cost depend on
-the mesh).  `biped-opt study` refines by default.
+re-simulation drift is <= 1e-3 (biped_opt.gaits.refine; minutes for a soft gait), with
+--refine --mesh-check also until twice the intervals change the result by < 1 % (CoT) and
+< 5 % (stiffness).  Without --refine the verdict names a stiffness that sits on such a cap
+(then the stiffness and the cost depend on the mesh).  `biped-opt study` refines by default.
 
 Progress lines (stage, iteration, objective, constraint violation) go to stderr, at most one a
 second (--quiet: none).  The last line is the verdict: optimal/acceptable/failed, verified or
@@ -49,9 +50,10 @@ from biped_opt.commands._options import (
     model_options_from_args,
     robot_options,
 )
+from biped_opt.errors import ProblemDefinitionError
 from biped_opt.gaits.builder import GaitOptions, build_gait
 from biped_opt.gaits.metrics import gait_verdict
-from biped_opt.gaits.refine import solve_resolved
+from biped_opt.gaits.refine import MESH_CHECK_ROUNDS, Refinement, solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve
 from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.model.actuators import require_motor_inertia, zero_inertia_warning
@@ -97,6 +99,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "re-simulation drift is <= 1e-3 (default: solve on the given mesh only)",
     )
     parser.add_argument(
+        "--mesh-check",
+        action="store_true",
+        help="with --refine: go on doubling the intervals until twice the intervals change "
+        "the CoT by < 1 %% and every stiffness by < 5 %% (up to 4 rounds; tens of minutes "
+        "for a soft gait)",
+    )
+    parser.add_argument(
         "--quiet", action="store_true", help="no progress lines (the summary stays)"
     )
 
@@ -108,6 +117,11 @@ def default_out(args: argparse.Namespace) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Solve, save, print a summary and the verdict; the exit status is the verdict's."""
+    if args.mesh_check and not (args.refine and not args.no_verify):
+        raise ProblemDefinitionError(
+            "--mesh-check refines the mesh further: give it with --refine (and without "
+            "--no-verify, since the refinement judges the verified result)"
+        )
     robot = load_robot_from_args(args)
     if args.actuation == Actuation.SOFT:
         require_motor_inertia(robot)
@@ -158,7 +172,10 @@ def _solve(
             )
             return solve(problem, solver, warm_start=warm, verify=not args.no_verify)
         request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
-        return solve_resolved(robot, request, options, solver, warm_start=warm)
+        refinement = (
+            Refinement(max_rounds=MESH_CHECK_ROUNDS, mesh_check=True) if args.mesh_check else None
+        )
+        return solve_resolved(robot, request, options, solver, warm, refinement)
 
 
 def _print_summary(m: dict) -> None:

@@ -116,6 +116,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="solve every case on the given mesh only (default: refine it until no stiffness "
         "sits on a mesh-derived cap and the re-simulation drift is <= 1e-3)",
     )
+    parser.add_argument(
+        "--mesh-check",
+        action="store_true",
+        help="also refine every case until twice the intervals change its CoT by < 1 %% and "
+        "every stiffness by < 5 %% (up to 4 rounds; a soft case then takes tens of minutes)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--retry-failed",
@@ -204,6 +210,7 @@ def _settings(args: argparse.Namespace, ro: dict) -> StudySettings:
         max_iter=args.max_iter,
         backend=args.backend,
         refine=not args.no_refine,
+        mesh_check=args.mesh_check,
         **model_options_from_args(args),
     )
 

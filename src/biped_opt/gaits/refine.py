@@ -14,7 +14,11 @@ each warm-started from the last, until
   SoftLegs' parallelogram ankles, stays closed to round-off, a general four-bar only to the
   scheme's stage order, which a higher degree raises),
 
-or the refinement budget is spent (then the result says so).  Refinement raises the
+or the refinement budget is spent (then the result says so).  With
+``Refinement(mesh_check=True)`` it goes on doubling the intervals until the last solve is
+mesh-independent of the one before (CoT within :data:`MESH_COST_TOLERANCE`, every stiffness
+within :data:`MESH_STIFFNESS_TOLERANCE`); the standard soft walk needs (96, 32) intervals at
+degree 5 for that.  Refinement raises the
 collocation degree first (Radau degree 3 -> 5 resolves ``omega h`` up to 3.83 instead of 1.41
 at a per-interval error of 1e-3, a 7.4 times higher stiffness cap for 5/3 of the variables),
 then doubles the intervals of both phases (4 times the cap for twice the variables).
@@ -35,7 +39,7 @@ from biped_opt.gaits.solve import GaitRequest, solve_gait
 from biped_opt.ocp import SolverOptions
 from biped_opt.results import GaitResult
 from biped_opt.results.verification import LOOP_GAP_LIMIT
-from biped_opt.vocabulary import Gait, Status
+from biped_opt.vocabulary import Gait, Status, is_converged
 
 RESOLVED_DRIFT = 1e-3
 """Largest local re-simulation drift of a resolved gait (state units, see verify)."""
@@ -49,6 +53,10 @@ MESH_STIFFNESS_TOLERANCE = 0.05
 MAX_DEGREE = 5
 """Highest collocation degree the refinement uses before it adds intervals."""
 
+MESH_CHECK_ROUNDS = 4
+"""Refinement rounds a mesh-checked solve may take (the standard soft walk: degree 5, then
+(48, 16), (96, 32) and (192, 64) intervals)."""
+
 
 @dataclass(frozen=True)
 class Refinement:
@@ -57,10 +65,14 @@ class Refinement:
     Attributes:
         max_rounds: largest number of re-solves after the first solve.
         drift_limit: local re-simulation drift that triggers a refinement.
+        mesh_check: see the field.
     """
 
     max_rounds: int = 2
     drift_limit: float = RESOLVED_DRIFT
+    mesh_check: bool = False
+    """Also refine (twice the intervals, same degree) until the last two solves agree within
+    :data:`MESH_COST_TOLERANCE` and :data:`MESH_STIFFNESS_TOLERANCE`."""
 
 
 def capped_stiffness(result: GaitResult, options: GaitOptions) -> list[str]:
@@ -114,6 +126,32 @@ def _round_record(result: GaitResult, options: GaitOptions, reasons: list[str]) 
     }
 
 
+def mesh_changes(coarse: dict, fine: dict) -> tuple[float, float]:
+    """(relative CoT change, largest relative stiffness change) from one refinement round's
+    record to a finer one's [-] (stiffness change 0 without stiffness)."""
+    cot_change = abs(float(fine["cot"]) - float(coarse["cot"])) / abs(float(coarse["cot"]))
+    k0, k1 = coarse.get("stiffness") or {}, fine.get("stiffness") or {}
+    changes = [abs(float(k1[j]) - float(v)) / abs(float(v)) for j, v in k0.items() if j in k1]
+    return float(cot_change), float(max(changes, default=0.0))
+
+
+def _mesh_reason(history: list[dict]) -> str | None:
+    """Why the last round is not yet shown mesh-independent (None: it is; the comparison is
+    stored in its record as ``mesh_change``)."""
+    last = history[-1]
+    prev = history[-2] if len(history) > 1 else None
+    halves = prev is not None and [2 * n for n in prev["intervals"]] == list(last["intervals"])
+    if not (halves and prev["degree"] == last["degree"] and is_converged(prev["status"])):
+        return "mesh independence not checked yet (twice the intervals)"
+    cot_change, k_change = mesh_changes(prev, last)
+    last["mesh_change"] = {"cot": cot_change, "stiffness": k_change}
+    if cot_change < MESH_COST_TOLERANCE and k_change < MESH_STIFFNESS_TOLERANCE:
+        return None
+    return (
+        f"on twice the intervals the CoT changed by {cot_change:.2%}, a stiffness by {k_change:.1%}"
+    )
+
+
 def solve_resolved(
     robot,
     request: GaitRequest,
@@ -137,7 +175,8 @@ def solve_resolved(
         The last result, verified, with ``meta["mesh_refinement"]``: one record per solve
         (intervals, degree, status, cot, stiffness, drift, what triggered the next round) and
         ``meta["resolved"]``: True when the last solve is optimal with no stiffness on a mesh
-        cap, a drift within the limit and its loops closed.
+        cap, a drift within the limit and its loops closed (and, with ``mesh_check``, within
+        the tolerances of the solve on half its intervals: ``meta["mesh_independent"]``).
     """
     options = _start_mesh(options or GaitOptions(), warm_start, request.gait)
     refinement = refinement or Refinement()
@@ -146,24 +185,38 @@ def solve_resolved(
     for _ in range(int(refinement.max_rounds) + 1):
         reasons = _refine_reasons(result, options, refinement)
         history.append(_round_record(result, options, reasons))
+        mesh_only = False
+        if not reasons and result.success and refinement.mesh_check:
+            why = _mesh_reason(history)
+            if why is not None:
+                history[-1]["refine_because"] = reasons = [why]
+                mesh_only = True
         if not reasons or not result.success or len(history) > refinement.max_rounds:
             break
-        options = refined_options(options, request.gait)
+        if mesh_only:  # the same degree, twice the intervals
+            options = replace(options, intervals=_doubled(options, request.gait))
+        else:
+            options = refined_options(options, request.gait)
         result = solve_gait(robot, request, options, solver, warm_start=result, verify=True)
     result.meta["mesh_refinement"] = history
     resolved = result.status is Status.OPTIMAL and not history[-1]["refine_because"]
     result.meta["resolved"] = bool(resolved)
+    if refinement.mesh_check:
+        independent = "mesh_change" in history[-1] and not history[-1]["refine_because"]
+        result.meta["mesh_independent"] = bool(independent)
     return result
 
 
 def _start_mesh(options: GaitOptions, warm_start, gait) -> GaitOptions:
     """The finer of the given mesh and the final mesh of a refined warm start: a neighbouring
     gait that needed a finer mesh most likely needs it too, and starting there saves the
-    rounds that would rediscover it."""
+    rounds that would rediscover it.  When the warm start's last round was its mesh check (it
+    holds ``mesh_change``), the mesh it was checked against is lent: the check's finer mesh
+    then comes next, instead of one twice finer again."""
     rounds = warm_start.meta.get("mesh_refinement") if isinstance(warm_start, GaitResult) else None
     if not rounds or warm_start.meta.get("gait") != Gait(gait).value:
         return options
-    last = rounds[-1]
+    last = rounds[-2] if len(rounds) > 1 and "mesh_change" in rounds[-1] else rounds[-1]
     n_given = options.phase_intervals(gait)
     n_seed = tuple(int(n) for n in last["intervals"])
     if int(last["degree"]) < options.degree or sum(n_seed) < sum(n_given):

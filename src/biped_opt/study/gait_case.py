@@ -25,7 +25,7 @@ import numpy as np
 
 from biped_opt.errors import ResultFileError
 from biped_opt.gaits.builder import build_gait
-from biped_opt.gaits.refine import solve_resolved
+from biped_opt.gaits.refine import MESH_CHECK_ROUNDS, Refinement, solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
 from biped_opt.results import GaitResult
 from biped_opt.results.verification import DRIFT_LIMIT
@@ -148,7 +148,12 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
     seed = warm_start if isinstance(warm_start, GaitResult) else None
     request = GaitRequest(case.gait, case.actuation, case.speed, case.clearance)
     if settings.refine and settings.verify:  # refinement judges the verified drift
-        result = solve_resolved(robot, request, options, solver, warm_start=seed)
+        refinement = (
+            Refinement(max_rounds=MESH_CHECK_ROUNDS, mesh_check=True)
+            if settings.mesh_check
+            else None
+        )
+        result = solve_resolved(robot, request, options, solver, seed, refinement)
     else:
         result = solve_gait(
             robot, request, options, solver, warm_start=seed, verify=settings.verify

@@ -49,6 +49,8 @@ class StudySettings:
         refine: solve each case with :func:`biped_opt.gaits.refine.solve_resolved` (finer
             meshes until no stiffness sits on a mesh cap and the drift is <= 1e-3; needs
             ``verify``).
+        mesh_check: with ``refine``, also refine until twice the intervals change the CoT by
+            < 1 % and every stiffness by < 5 % (:class:`~biped_opt.gaits.refine.Refinement`).
     """
 
     robot: str = "softlegs"
@@ -70,6 +72,7 @@ class StudySettings:
     min_phase_fraction: float = 0.08
     foot_length_scale: float = 1.0
     refine: bool = True
+    mesh_check: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "feet", tuple(self.feet))
@@ -89,6 +92,10 @@ class StudySettings:
                 )
             object.__setattr__(self, "intervals", iv)
         object.__setattr__(self, "loop_lever_scale", check_lever_scale(self.loop_lever_scale))
+        if self.mesh_check and not (self.refine and self.verify):
+            raise ProblemDefinitionError(
+                "mesh_check refines further: it needs refine=True and verify=True"
+            )
         if int(self.degree) < 1:
             raise ProblemDefinitionError(f"degree must be >= 1, got {self.degree!r}")
         if int(self.max_iter) < 0:
