@@ -11,8 +11,9 @@ values.  Speed and step length follow the stride law eq. (14); the switching tim
 Soft actuation optimises one stiffness per joint pair and needs a positive motor inertia on
 every actuator (--motor-inertia, --srdf or the URDF).  Without --warm-start a soft gait is
 seeded by the rigid gait of the same stride; --warm-start takes a result of either actuation.
-With --refine the mesh is refined until no stiffness sits on a mesh-derived cap and the
-re-simulation drift is <= 1e-3 (biped_opt.gaits.refine; minutes for a soft gait), with
+With --refine the mesh is refined until no stiffness sits on a mesh-derived cap, the
+re-simulation drift is <= 1e-3 and the loops close within 1e-8 m (biped_opt.gaits.refine;
+minutes for a soft gait), with
 --refine --mesh-check also until twice the intervals change the result by < 1 % (CoT) and
 < 5 % (stiffness).  Without --refine the verdict names a stiffness that sits on such a cap
 (then the stiffness and the cost depend on the mesh).  `biped-opt study` refines by default.
@@ -95,8 +96,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--refine",
         action=argparse.BooleanOptionalAction,
         default=False,
-        help="refine the mesh until no stiffness sits on a mesh-derived cap and the "
-        "re-simulation drift is <= 1e-3 (default: solve on the given mesh only)",
+        help="refine the mesh until no stiffness sits on a mesh-derived cap, the "
+        "re-simulation drift is <= 1e-3 and the loops close within 1e-8 m (default: solve on "
+        "the given mesh only)",
     )
     parser.add_argument(
         "--mesh-check",

@@ -114,7 +114,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-refine",
         action="store_true",
         help="solve every case on the given mesh only (default: refine it until no stiffness "
-        "sits on a mesh-derived cap and the re-simulation drift is <= 1e-3)",
+        "sits on a mesh-derived cap, the re-simulation drift is <= 1e-3 and the loops close "
+        "within 1e-8 m)",
     )
     parser.add_argument(
         "--mesh-check",
