@@ -32,8 +32,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import numpy as np
-
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import GaitRequest, solve_gait
 from biped_opt.ocp import SolverOptions
@@ -65,14 +63,13 @@ class Refinement:
     Attributes:
         max_rounds: largest number of re-solves after the first solve.
         drift_limit: local re-simulation drift that triggers a refinement.
-        mesh_check: see the field.
+        mesh_check: also refine (twice the intervals, same degree) until the last two solves
+            agree within :data:`MESH_COST_TOLERANCE` and :data:`MESH_STIFFNESS_TOLERANCE`.
     """
 
     max_rounds: int = 2
     drift_limit: float = RESOLVED_DRIFT
     mesh_check: bool = False
-    """Also refine (twice the intervals, same degree) until the last two solves agree within
-    :data:`MESH_COST_TOLERANCE` and :data:`MESH_STIFFNESS_TOLERANCE`."""
 
 
 def capped_stiffness(result: GaitResult, options: GaitOptions) -> list[str]:
@@ -262,12 +259,10 @@ def mesh_check(
     fine_options = replace(options, intervals=_doubled(options, gait))
     request = GaitRequest(m["gait"], m["actuation"], m["speed"], m["clearance"])
     fine = solve_gait(robot, request, fine_options, solver, warm_start=result, verify=False)
-    cot_change = abs(fine.cot - result.cot) / abs(result.cot)
-    k_change = 0.0
-    if m.get("stiffness"):
-        k0 = np.array(list(m["stiffness"].values()), dtype=float)
-        k1 = np.array([fine.meta["stiffness"][j] for j in m["stiffness"]], dtype=float)
-        k_change = float(np.max(np.abs(k1 - k0) / np.abs(k0)))
+    cot_change, k_change = mesh_changes(
+        {"cot": result.cot, "stiffness": m.get("stiffness")},
+        {"cot": fine.cot, "stiffness": fine.meta.get("stiffness")},
+    )
     return {
         "intervals": list(fine_options.intervals),
         "degree": int(options.degree),
