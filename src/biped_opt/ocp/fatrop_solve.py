@@ -111,14 +111,14 @@ def _line_buffered_stdout() -> ctypes.CDLL | None:
 
 def _guarded(
     call: Callable[[], Any],
-    timeout_s: float | Callable[[], float],
+    limit: Callable[[], float],
     echo: bool,
     on_log: Callable[[str], None] | None = None,
 ) -> tuple[str, Any]:
     """``call()`` in a forked child whose standard output (fatrop's iteration log) comes back
     through a pipe (to this process's stdout when ``echo``, and to ``on_log`` in chunks):
-    ("ok", value), ("error", message), ("timeout", None) or ("silent", None).  ``timeout_s``
-    [s from the start] may be a function, asked again after every piece of the log.  Without
+    ("ok", value), ("error", message), ("timeout", None) or ("silent", None).  ``limit()`` is
+    the time allowed [s from the start], asked again after every piece of the log.  Without
     ``os.fork`` the call runs in this process."""
     if not hasattr(os, "fork"):
         try:
@@ -149,7 +149,6 @@ def _guarded(
     os.close(write_fd)
     os.close(log_write)
     chunks: list[bytes] = []
-    limit = timeout_s if callable(timeout_s) else (lambda: float(timeout_s))
     start = heard = time.monotonic()
     try:
         with os.fdopen(read_fd, "rb", buffering=0) as inp, os.fdopen(log_read, "rb", 0) as log:
