@@ -25,7 +25,6 @@ import pinocchio as pin
 
 from biped_opt.errors import RobotDescriptionError
 from biped_opt.model import urdf_extensions as ux
-from biped_opt.model.urdf_rewrite import rotation_rpy
 
 __all__ = ["CLOSED_AT_ZERO_TOL", "check_lever_scale", "scale_loop_levers"]
 
@@ -46,10 +45,10 @@ def check_lever_scale(scale: float) -> float:
     return value
 
 
-def _anchor_world(model: pin.Model, data: pin.Data, link: str, local: pin.SE3) -> np.ndarray:
-    fid = model.getBodyId(link)
-    frame = model.frames[fid]
-    return (data.oMi[frame.parentJoint] * frame.placement * local).translation
+def _body_pose(model: pin.Model, data: pin.Data, link: str) -> pin.SE3:
+    """World placement of a link's body frame (after ``forwardKinematics``)."""
+    frame = model.frames[model.getBodyId(link)]
+    return data.oMi[frame.parentJoint] * frame.placement
 
 
 def scale_loop_levers(
@@ -71,10 +70,10 @@ def scale_loop_levers(
     pin.forwardKinematics(model, data, pin.neutral(model))
     out = []
     for c in constraints:
-        rot_a = rotation_rpy(c.parent_rpy)
-        rot_b = rotation_rpy(c.child_rpy)
-        a = _anchor_world(model, data, c.parent_link, pin.SE3(rot_a, np.asarray(c.parent_xyz)))
-        b = _anchor_world(model, data, c.child_link, pin.SE3(rot_b, np.asarray(c.child_xyz)))
+        parent = _body_pose(model, data, c.parent_link)
+        child = _body_pose(model, data, c.child_link)
+        a = parent.act(np.asarray(c.parent_xyz, dtype=float))  # the anchors in the world
+        b = child.act(np.asarray(c.child_xyz, dtype=float))
         gap = float(np.linalg.norm((b - a)[[0, 2]]))
         if gap > CLOSED_AT_ZERO_TOL:
             raise RobotDescriptionError(
@@ -83,10 +82,7 @@ def scale_loop_levers(
                 "(leave the loop lever scale at 1)"
             )
         child_xyz = np.asarray(c.child_xyz, dtype=float) * scale
-        b_new = _anchor_world(model, data, c.child_link, pin.SE3(rot_b, child_xyz))
-        pid = model.getBodyId(c.parent_link)
-        frame = model.frames[pid]
-        parent_in_body = (data.oMi[frame.parentJoint] * frame.placement).actInv(b_new)
+        parent_in_body = parent.actInv(child.act(child_xyz))
         # keep the anchor's y (display offset) as written; move it in the plane of motion
         parent_xyz = np.array([parent_in_body[0], c.parent_xyz[1], parent_in_body[2]])
         out.append(dataclasses.replace(c, parent_xyz=parent_xyz, child_xyz=child_xyz))
