@@ -217,10 +217,7 @@ def _repeats_cold(task: CaseTask, start: ColdStart) -> bool:
         return False
 
 
-def _record_repeat(task: CaseTask, record: dict[str, Any], origin: str, start: ColdStart) -> None:
-    key = f"{origin}|{start.label}"
-    if _find(record["starts"], key) is not None:
-        return
+def _record_repeat(task: CaseTask, record: dict[str, Any], origin: str, key: str) -> None:
     entry = {"key": key, "origin": origin, "source": None, "status": SAME_AS_COLD}
     entry.update(cot=None, verified=False, improved_by=None, round=task.round)
     record["starts"].append(entry)
@@ -229,9 +226,11 @@ def _record_repeat(task: CaseTask, record: dict[str, Any], origin: str, start: C
 
 def _run_start(task: CaseTask, record: dict[str, Any], origin: str, neighbour) -> tuple[dict, bool]:
     """Solve one start of the case if not tried yet; returns (record, solved)."""
-    if isinstance(neighbour, ColdStart) and _repeats_cold(task, neighbour):
-        _record_repeat(task, record, origin, neighbour)
-        return record, False
+    if isinstance(neighbour, ColdStart):
+        key = f"{origin}|{neighbour.label}"  # the key the start is recorded under
+        if _find(record["starts"], key) is None and _repeats_cold(task, neighbour):
+            _record_repeat(task, record, origin, key)
+            return record, False
     key, folder = _source(task, neighbour)
     if key is None:
         return record, False
