@@ -192,20 +192,6 @@ def test_soft_walk_is_cheaper_than_rigid_at_the_same_point(robot, soft_walk_defa
     assert soft_walk_default.cot <= rigid.cot
 
 
-def test_soft_run_converges_and_is_dynamically_consistent(robot):
-    from biped_opt.gaits.verify import CONSISTENT_DRIFT
-
-    # The soft run: with the builtin backend the adaptive attempt of the fixed-k stage stalls
-    # (stopped by the stall rule), fatrop solves that stage and then the stiffness-released
-    # one to optimal; IPOPT's monotone retry, the last attempt, would end at the acceptable
-    # level.  Which attempts a stage needs depends on round-off (README, known limitations).
-    r = solve_gait(robot, GaitRequest("run", "soft", 0.4, 0.01))
-    assert r.success, (r.status, r.meta["stages"])
-    assert r.meta["verification"]["resim_drift_local"] < CONSISTENT_DRIFT
-    # a flight phase exists: the first phase has no contact and a positive duration
-    assert r.meta["phases"][0]["contacts"] == [] and r.meta["switch_time"] > 0
-
-
 def test_equality_jacobian_has_full_row_rank_at_a_solved_walk(robot, rigid_walk):
     """LICQ at the optimum: no redundant equality (periodicity projected by Z, eq. (10))."""
     gp = build_gait(robot, "walk", "rigid", 0.4, 0.01, SMALL)

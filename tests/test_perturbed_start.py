@@ -1,4 +1,4 @@
-"""Three standard points (rigid and soft walk, rigid run; 0.4 m/s, f_h 0.01 m) converge to the
+"""The four standard points (walk and run, rigid and soft; 0.4 m/s, f_h 0.01 m) converge to the
 same optimum from a slightly perturbed start.
 
 Which IPOPT path a solve takes can hinge on round-off (another backend, another BLAS thread
@@ -6,8 +6,10 @@ count); a method that converges only on one path is not robust.  Here every prob
 builds (the rigid seed of a soft gait too) gets its initial guess multiplied entrywise by
 ``1 + 1e-6 n`` with n standard normal from a fixed seed; the solve must end optimal, with a
 cost within 1e-4 relative of the unperturbed solve (another local optimum would differ by far
-more) and a verified gait.  (The fourth standard point, the soft run, ends at IPOPT's acceptable
-level from any start: docs/performance.md.)
+more) and a verified gait.  The soft run gets there through the fatrop attempts of its stages
+(the adaptive IPOPT attempt of the fixed-k stage stalls or ends acceptable on every path seen);
+which attempts a stage needs depends on round-off, the optimum does not.  CI runs this module
+with both symbolic backends.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ def _solve(robot, gait, actuation, seed=None, monkeypatch=None):
 
 @pytest.fixture(scope="module")
 def unperturbed(robot):
-    points = (("walk", "rigid"), ("walk", "soft"), ("run", "rigid"))
+    points = (("walk", "rigid"), ("walk", "soft"), ("run", "rigid"), ("run", "soft"))
     return {point: _solve(robot, *point) for point in points}
 
 
@@ -61,8 +63,20 @@ def unperturbed(robot):
         ("walk", "soft", 21),
         ("walk", "soft", 22),
         ("run", "rigid", 31),
+        ("run", "soft", 41),
+        ("run", "soft", 42),
     ],
 )
+def test_soft_run_converges_and_is_dynamically_consistent(unperturbed):
+    from biped_opt.gaits.verify import CONSISTENT_DRIFT
+
+    r = unperturbed["run", "soft"]
+    assert r.success, (r.status, r.meta["stages"])
+    assert r.meta["verification"]["resim_drift_local"] < CONSISTENT_DRIFT
+    # a flight phase exists: the first phase has no contact and a positive duration
+    assert r.meta["phases"][0]["contacts"] == [] and r.meta["switch_time"] > 0
+
+
 def test_converges_from_a_perturbed_start(robot, unperturbed, gait, actuation, seed, monkeypatch):
     ref = unperturbed[gait, actuation]
     assert ref.status is Status.OPTIMAL, ref.meta["stages"]

@@ -10,7 +10,10 @@ mechanical Cost of Transport (positive actuator work / (m g L)), to compare with
 values.  Speed and step length follow the stride law eq. (14); the switching time is free.
 Soft actuation optimises one stiffness per joint pair and needs a positive motor inertia on
 every actuator (--motor-inertia, --srdf or the URDF).  Without --warm-start a soft gait is
-seeded by the rigid gait of the same stride; --warm-start takes a result of either actuation.
+seeded by the rigid gait of the same stride; --warm-start takes a result of either actuation,
+or a folder of results (a study folder, a folder of solve outputs: a gait library), of which it
+takes the nearest converged result of the same gait (same actuation first, verified first, then
+the nearest speed and clearance, then the lowest CoT; biped_opt.results.library).
 With --refine the mesh is refined until no stiffness sits on a mesh-derived cap, the
 re-simulation drift is <= 1e-3 and the loops close within 1e-8 m (biped_opt.gaits.refine;
 minutes for a soft gait), with
@@ -61,7 +64,8 @@ from biped_opt.model.actuators import require_motor_inertia, zero_inertia_warnin
 from biped_opt.model.robot import Robot
 from biped_opt.ocp.progress import ProgressPrinter, reporting
 from biped_opt.results import GaitResult
-from biped_opt.results.files import check_output_folder, save_or_rescue
+from biped_opt.results.files import RESULT_JSON, check_output_folder, save_or_rescue
+from biped_opt.results.library import nearest_result
 from biped_opt.results.robot import check_warm_start
 from biped_opt.vocabulary import Actuation, Gait
 
@@ -88,7 +92,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_discretisation_arguments(parser)
     add_model_arguments(parser)
-    parser.add_argument("--warm-start", type=Path, default=None, help="result folder to start from")
+    parser.add_argument(
+        "--warm-start",
+        type=Path,
+        default=None,
+        metavar="FOLDER",
+        help="result folder to start from, or a folder of results (e.g. a study folder): its "
+        "nearest converged gait of the same kind",
+    )
     parser.add_argument(
         "--no-verify", action="store_true", help="skip the numeric re-simulation check"
     )
@@ -117,6 +128,23 @@ def default_out(args: argparse.Namespace) -> Path:
     return Path("out") / f"{args.gait}-{args.actuation}-{args.speed:.2f}-{args.clearance:.3f}"
 
 
+def _warm_start(args: argparse.Namespace, robot: Robot) -> GaitResult | None:
+    """The --warm-start result: the folder itself when it is a result folder, else the nearest
+    result of the library it holds (named on stderr)."""
+    if args.warm_start is None:
+        return None
+    folder = args.warm_start.expanduser()
+    if not (folder / RESULT_JSON).is_file() and folder.is_dir():
+        entry = nearest_result(folder, robot, args.gait, args.actuation, args.speed, args.clearance)
+        if not args.quiet:
+            print(f"warm start: {entry.describe()}", file=sys.stderr, flush=True)
+        folder = entry.folder
+    warm = GaitResult.load(folder)
+    # the robot must match; the actuation may differ (lift_across_actuations)
+    check_warm_start(warm.meta, robot, str(folder))
+    return warm
+
+
 def run(args: argparse.Namespace) -> int:
     """Solve, save, print a summary and the verdict; the exit status is the verdict's."""
     if args.mesh_check and not (args.refine and not args.no_verify):
@@ -129,10 +157,7 @@ def run(args: argparse.Namespace) -> int:
         require_motor_inertia(robot)
     out = check_output_folder(args.out or default_out(args))
     options = _gait_options(args)
-    warm = GaitResult.load(args.warm_start) if args.warm_start else None
-    if warm is not None:
-        # the robot must match; the actuation may differ (lift_across_actuations)
-        check_warm_start(warm.meta, robot, str(args.warm_start))
+    warm = _warm_start(args, robot)
     if zero_inertia_warning(robot):  # once the inputs are known to be valid
         print(zero_inertia_warning(robot), file=sys.stderr)
     if not args.quiet:
