@@ -55,6 +55,16 @@ def unperturbed(robot):
     return {point: _solve(robot, *point) for point in points}
 
 
+def test_soft_run_converges_and_is_dynamically_consistent(unperturbed):
+    from biped_opt.gaits.verify import CONSISTENT_DRIFT
+
+    r = unperturbed["run", "soft"]
+    assert r.success, (r.status, r.meta["stages"])
+    assert r.meta["verification"]["resim_drift_local"] < CONSISTENT_DRIFT
+    # a flight phase exists: the first phase has no contact and a positive duration
+    assert r.meta["phases"][0]["contacts"] == [] and r.meta["switch_time"] > 0
+
+
 @pytest.mark.parametrize(
     ("gait", "actuation", "seed"),
     [
@@ -67,16 +77,6 @@ def unperturbed(robot):
         ("run", "soft", 42),
     ],
 )
-def test_soft_run_converges_and_is_dynamically_consistent(unperturbed):
-    from biped_opt.gaits.verify import CONSISTENT_DRIFT
-
-    r = unperturbed["run", "soft"]
-    assert r.success, (r.status, r.meta["stages"])
-    assert r.meta["verification"]["resim_drift_local"] < CONSISTENT_DRIFT
-    # a flight phase exists: the first phase has no contact and a positive duration
-    assert r.meta["phases"][0]["contacts"] == [] and r.meta["switch_time"] > 0
-
-
 def test_converges_from_a_perturbed_start(robot, unperturbed, gait, actuation, seed, monkeypatch):
     ref = unperturbed[gait, actuation]
     assert ref.status is Status.OPTIMAL, ref.meta["stages"]
