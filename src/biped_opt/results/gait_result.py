@@ -146,11 +146,7 @@ class GaitResult:
     def verified(self) -> bool | None:
         """Whether every verification check passes (None when the verification did not run);
         see :meth:`~biped_opt.results.verification.Verification.checks`."""
-        ver = self.verification
-        if ver is None:
-            return None
-        m = self.metrics
-        return ver.passed(weight_torque(m.mass, m.leg_length))
+        return verified_record(self.meta)
 
     @property
     def cot(self) -> float:
@@ -265,6 +261,16 @@ class GaitResult:
             sol_meta,
         )
         return cls(meta=meta, solution=solution, extra={"folder": folder})
+
+
+def verified_record(meta: Mapping[str, Any]) -> bool | None:
+    """Whether the verification recorded in a ``result.json`` record passes every check (None
+    when the verification did not run): the rule of :attr:`GaitResult.verified`."""
+    record = meta.get("verification")
+    if record is None:
+        return None
+    m = GaitMetrics.from_meta(meta)
+    return Verification.from_dict(record).passed(weight_torque(m.mass, m.leg_length))
 
 
 def _with_nan(sol_meta: dict[str, Any]) -> dict[str, Any]:

@@ -23,13 +23,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from biped_opt.errors import BipedOptError, ResultFileError
 from biped_opt.model.robot import Robot
+from biped_opt.results.fields import opt_float
 from biped_opt.results.files import RESULT_JSON, RESULT_NPZ, read_json
+from biped_opt.results.gait_result import verified_record
 from biped_opt.results.robot import check_warm_start
-from biped_opt.results.verification import Verification, weight_torque
 from biped_opt.vocabulary import Actuation, Gait, is_converged
 
 __all__ = ["LibraryEntry", "SPEED_STEP", "CLEARANCE_STEP", "library_entries", "nearest_result"]
@@ -48,7 +48,7 @@ class LibraryEntry:
         folder: the result folder.
         gait, actuation: as solved.
         speed: forward speed [m/s]; clearance: swing-foot clearance f_h [m].
-        cot: Cost of Transport of eq. (7) [N m s] (NaN when not recorded).
+        cot: Cost of Transport of eq. (7) [N m s] (None when not recorded).
         verified: every verification check passed (False when the check did not run).
     """
 
@@ -57,7 +57,7 @@ class LibraryEntry:
     actuation: Actuation
     speed: float
     clearance: float
-    cot: float
+    cot: float | None
     verified: bool
 
     def distance(self, speed: float, clearance: float) -> float:
@@ -110,9 +110,9 @@ def nearest_result(
     Raises ResultFileError naming what the library holds when no result qualifies.
     """
     gait, actuation = Gait.parse(gait, "gait"), Actuation.parse(actuation, "actuation")
-    everything = library_entries(root)
     usable = [e for e in library_entries(root, robot) if e.gait is gait]
     if not usable:
+        everything = library_entries(root)  # for the message only
         held = sorted({f"{e.gait.value} {e.actuation.value}" for e in everything})
         raise ResultFileError(
             f"no converged {gait.value} result of robot {robot.name!r} under {root}; "
@@ -126,7 +126,7 @@ def nearest_result(
             e.actuation is not actuation,
             not e.verified,
             round(e.distance(speed, clearance), 9),
-            e.cot if math.isfinite(e.cot) else math.inf,
+            math.inf if e.cot is None else e.cot,
             str(e.folder),
         ),
     )
@@ -146,25 +146,8 @@ def _entry(path: Path, robot: Robot | None) -> LibraryEntry | None:
             actuation=Actuation.parse(meta["actuation"], "actuation"),
             speed=float(meta["speed"]),
             clearance=float(meta["clearance"]),
-            cot=_number(meta.get("cot")),
-            verified=_verified(meta),
+            cot=opt_float(meta, "cot"),
+            verified=bool(verified_record(meta)),
         )
     except (BipedOptError, KeyError, TypeError, ValueError):
         return None
-
-
-def _number(value: Any) -> float:
-    return (
-        float(value)
-        if isinstance(value, (int, float)) and not isinstance(value, bool)
-        else math.nan
-    )
-
-
-def _verified(meta: dict[str, Any]) -> bool:
-    """Whether the recorded verification passes every check (False when there is none)."""
-    record = meta.get("verification")
-    if not isinstance(record, dict):
-        return False
-    verification = Verification.from_dict(record)
-    return verification.passed(weight_torque(meta.get("mass"), meta.get("leg_length")))
