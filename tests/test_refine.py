@@ -192,3 +192,36 @@ def test_mesh_checked_refinement_doubles_the_intervals_until_two_solves_agree(mo
     seen.clear()
     r = refine.solve_resolved(None, request, options)
     assert len(seen) == 1 and r.meta["resolved"] and "mesh_independent" not in r.meta
+
+
+def test_the_mesh_check_raises_the_degree_before_it_doubles_the_intervals(monkeypatch):
+    """A rigid gait that asks for no refinement of its own is mesh-checked at degree 5: from
+    degree 3 the next round is the same intervals at degree 5 (not yet a check), then twice
+    the intervals at degree 5, which agree."""
+    import biped_opt.gaits.refine as refine
+
+    cots = {((24, 8), 3): 0.1314, ((24, 8), 5): 0.12811, ((48, 16), 5): 0.12816}
+    seen = []
+
+    def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
+        key = (options.phase_intervals("walk"), options.degree)
+        seen.append(key)
+        meta = {
+            "status": "optimal",
+            "gait": "walk",
+            "cot": cots[key],
+            "stiffness": None,
+            "active_bounds": {"stiffness": {}},
+            "verification": {"resim_drift_local": 1e-7, "loop_gap": 0.0},
+        }
+        return GaitResult(meta=meta, solution=None)
+
+    monkeypatch.setattr(refine, "solve_gait", fake_solve)
+    request = refine.GaitRequest("walk", "rigid", 0.2, 0.0)
+    checked = Refinement(max_rounds=4, mesh_check=True)
+    r = refine.solve_resolved(None, request, GaitOptions(), refinement=checked)
+    assert seen == [((24, 8), 3), ((24, 8), 5), ((48, 16), 5)]
+    rounds = r.meta["mesh_refinement"]
+    assert [len(x["refine_because"]) for x in rounds] == [1, 1, 0]
+    assert "mesh_change" not in rounds[1] and rounds[2]["mesh_change"]["cot"] < 1e-3
+    assert r.meta["mesh_independent"] and r.meta["resolved"]

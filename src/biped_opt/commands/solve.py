@@ -17,9 +17,10 @@ the nearest speed and clearance, then the lowest CoT; biped_opt.results.library)
 With --refine the mesh is refined until no stiffness sits on a mesh-derived cap, the
 re-simulation drift is <= 1e-3 and the loops close within 1e-8 m (biped_opt.gaits.refine;
 minutes for a soft gait), with
---refine --mesh-check also until twice the intervals change the result by < 1 % (CoT) and
-< 5 % (stiffness).  Without --refine the verdict names a stiffness that sits on such a cap
-(then the stiffness and the cost depend on the mesh).  `biped-opt study` refines by default.
+--refine --mesh-check also (degree 5 first, then twice the intervals) until twice the
+intervals at the same degree change the result by < 1 % (CoT) and < 5 % (stiffness).  Without
+--refine the verdict names a stiffness that sits on such a cap (then the stiffness and the cost
+depend on the mesh).  `biped-opt study` refines by default.
 
 Progress lines (stage, iteration, objective, constraint violation) go to stderr, at most one a
 second (--quiet: none).  The last line is the verdict: optimal/acceptable/failed, verified or
@@ -114,9 +115,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mesh-check",
         action="store_true",
-        help="with --refine: go on doubling the intervals until twice the intervals change "
-        "the CoT by < 1 %% and every stiffness by < 5 %% (up to 4 rounds; tens of minutes "
-        "for a soft gait)",
+        help="with --refine: go on refining (degree 5 first, then twice the intervals) until "
+        "twice the intervals at the same degree change the CoT by < 1 %% and every stiffness "
+        "by < 5 %% (up to 4 rounds; tens of minutes for a soft gait)",
     )
     parser.add_argument(
         "--quiet", action="store_true", help="no progress lines (the summary stays)"

@@ -120,8 +120,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mesh-check",
         action="store_true",
-        help="also refine every case until twice the intervals change its CoT by < 1 %% and "
-        "every stiffness by < 5 %% (up to 4 rounds; a soft case then takes tens of minutes)",
+        help="also refine every case (degree 5 first, then twice the intervals) until twice "
+        "the intervals at the same degree change its CoT by < 1 %% and every stiffness by "
+        "< 5 %% (up to 4 rounds; a soft case then takes tens of minutes)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(

@@ -15,10 +15,14 @@ each warm-started from the last, until
   scheme's stage order, which a higher degree raises),
 
 or the refinement budget is spent (then the result says so).  With
-``Refinement(mesh_check=True)`` it goes on doubling the intervals until the last solve is
-mesh-independent of the one before (CoT within :data:`MESH_COST_TOLERANCE`, every stiffness
-within :data:`MESH_STIFFNESS_TOLERANCE`); the standard soft walk needs (96, 32) intervals at
-degree 5 for that.  Refinement raises the
+``Refinement(mesh_check=True)`` it goes on refining until the last solve is mesh-independent of
+the one on half its intervals at the same degree (CoT within :data:`MESH_COST_TOLERANCE`, every
+stiffness within :data:`MESH_STIFFNESS_TOLERANCE`); the standard soft walk needs (96, 32)
+intervals at degree 5 for that.  The check, too, raises the degree to :data:`MAX_DEGREE` before
+it doubles intervals: at degree 3 the rigid walk's CoT converges at first order (0.2 m/s,
+f_h = 0: 0.1238, 0.1260, 0.1275, 0.1285 on 48 to 384 single-support intervals, its straight-knee
+arc on the joint limit), at degree 5 (24, 8) and (48, 16) agree to 0.04 % at 0.1281.  Refinement
+raises the
 collocation degree first (Radau degree 3 -> 5 resolves ``omega h`` up to 3.83 instead of 1.41
 at a per-interval error of 1e-3, a 7.4 times higher stiffness cap for 5/3 of the variables),
 then doubles the intervals of both phases (4 times the cap for twice the variables).
@@ -63,8 +67,10 @@ class Refinement:
     Attributes:
         max_rounds: largest number of re-solves after the first solve.
         drift_limit: local re-simulation drift that triggers a refinement.
-        mesh_check: also refine (twice the intervals, same degree) until the last two solves
-            agree within :data:`MESH_COST_TOLERANCE` and :data:`MESH_STIFFNESS_TOLERANCE`.
+        mesh_check: also refine (the degree to :data:`MAX_DEGREE` first, then twice the
+            intervals) until the last solve agrees with the one on half its intervals at the
+            same degree within :data:`MESH_COST_TOLERANCE` and
+            :data:`MESH_STIFFNESS_TOLERANCE`.
     """
 
     max_rounds: int = 2
@@ -182,18 +188,14 @@ def solve_resolved(
     for _ in range(int(refinement.max_rounds) + 1):
         reasons = _refine_reasons(result, options, refinement)
         history.append(_round_record(result, options, reasons))
-        mesh_only = False
         if not reasons and result.success and refinement.mesh_check:
             why = _mesh_reason(history)
             if why is not None:
                 history[-1]["refine_because"] = reasons = [why]
-                mesh_only = True
         if not reasons or not result.success or len(history) > refinement.max_rounds:
             break
-        if mesh_only:  # the same degree, twice the intervals
-            options = replace(options, intervals=_doubled(options, request.gait))
-        else:
-            options = refined_options(options, request.gait)
+        # the degree first (also for the mesh check), then twice the intervals
+        options = refined_options(options, request.gait)
         result = solve_gait(robot, request, options, solver, warm_start=result, verify=True)
     result.meta["mesh_refinement"] = history
     resolved = result.status is Status.OPTIMAL and not history[-1]["refine_because"]
