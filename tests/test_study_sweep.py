@@ -335,3 +335,45 @@ def test_corrupt_case_file_and_busy_folder_are_reported(tmp_path):
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         with pytest.raises(SolverError, match="another sweep"):
             run_sweep(cases, ToySolver(), tmp_path, workers=1, progress=False)
+
+
+class _MarkerProbe(ToySolver):
+    """ToySolver that records, at each solve, which cases have a running marker."""
+
+    def __init__(self, out):
+        super().__init__()
+        self.out = Path(out)
+        self.seen: list[tuple[str, list[str], str]] = []
+
+    def __call__(self, case, warm_start):
+        from biped_opt.study.progress import Progress
+        from biped_opt.study.running import running_cases
+
+        bar = Progress(self.out, [case], enabled=False)
+        self.seen.append((case.id, sorted(running_cases(self.out / "cases")), bar.running()))
+        return super().__call__(case, warm_start)
+
+
+def test_running_cases_are_marked_while_solved_and_named_by_the_progress_bar(tmp_path):
+    """A case has its cases/<id>.running marker exactly while it is solved (the progress bar
+    names it with its time so far); markers left by an interrupted run are removed when the
+    next sweep of the folder starts, and the bar never names a finished case."""
+    from biped_opt.study.progress import Progress, _elapsed
+    from biped_opt.study.running import mark_running, running_cases
+
+    grid = build_grid(["walk"], ["rigid"], [0.1, 0.2], [0.01])
+    stale = build_grid(["run"], ["soft"], [0.5], [0.0])[0]
+    (tmp_path / "cases").mkdir()
+    mark_running(tmp_path, stale)  # left by a killed run
+    assert list(running_cases(tmp_path / "cases")) == [stale.id]
+    probe = _MarkerProbe(tmp_path)
+    run_sweep(grid, probe, tmp_path, workers=1, progress=False)
+    assert [s[0] for s in probe.seen] == [c.id for c in grid]
+    for case_id, marked, shown in probe.seen:
+        assert marked == [case_id]
+        assert shown.startswith(f"{case_id} ") and shown.endswith("s")
+    assert running_cases(tmp_path / "cases") == {}
+    # a marker of a case whose file exists is not shown; times read as s, m, h
+    mark_running(tmp_path, grid[0])
+    assert Progress(tmp_path, grid, enabled=False).running() == ""
+    assert [_elapsed(t) for t in (5, 125, 7500)] == ["5s", "2m", "2h05"]

@@ -10,7 +10,8 @@ grid's lists; --speeds gives the speeds of every selected gait.  Cases take seco
 Cases of the same gait, actuation and clearance form a chain along the speed: each case is
 warm-started from the previous converged one (and retried from the default guess when that
 fails).  Chains run in parallel on --workers local processes, or on a Dask cluster with
---scheduler ADDRESS (the cluster must share DIR).
+--scheduler ADDRESS (the cluster must share DIR).  The progress bar counts the finished and
+failed cases and names the cases being solved, with their time so far.
 
 Resume: every case is written to DIR/cases/<case id>.json as soon as it finishes (failed ones
 too, with their status).  Running the same command on the same DIR again skips finished cases,

@@ -27,6 +27,7 @@ from biped_opt.study.case_files import (
 from biped_opt.study.files import read_record
 from biped_opt.study.grid import Case
 from biped_opt.study.payloads import DATA_PAYLOAD, PayloadIO
+from biped_opt.study.running import clear_running, mark_running
 from biped_opt.study.workers import parent_gone
 from biped_opt.vocabulary import is_converged
 
@@ -203,14 +204,18 @@ def run_chain(
             if prev_payload is not None:
                 warm, warm_from = prev_payload, prev_case.id
         t0 = time.perf_counter()
-        record, payload, book = _solve_with_retry(task, case, warm, warm_from)
-        record.update(case.to_dict())
-        record.update(case_id=case.id, **book)
-        record.update(wall_time_s=time.perf_counter() - t0, finished_at=time.time())
-        record["payload_file"] = None
-        if parent_gone(task.parent_pid):
-            os._exit(3)
-        record = _write_case(task, case, record, payload)
+        marker = mark_running(task.out_dir, case)
+        try:
+            record, payload, book = _solve_with_retry(task, case, warm, warm_from)
+            record.update(case.to_dict())
+            record.update(case_id=case.id, **book)
+            record.update(wall_time_s=time.perf_counter() - t0, finished_at=time.time())
+            record["payload_file"] = None
+            if parent_gone(task.parent_pid):
+                os._exit(3)
+            record = _write_case(task, case, record, payload)
+        finally:
+            clear_running(marker)
         if is_converged(record["status"]):
             prev_case, prev_payload = case, payload
         done.append((case.id, record["status"]))

@@ -1,8 +1,10 @@
-"""The sweep's progress bar: cases done, failed and remaining, counted from the case files."""
+"""The sweep's progress bar: cases done, failed and remaining, counted from the case files,
+and the cases being solved with their time so far (:mod:`biped_opt.study.running`)."""
 
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -11,9 +13,13 @@ from tqdm import tqdm
 from biped_opt.study.case_files import CASES_DIR
 from biped_opt.study.files import read_record
 from biped_opt.study.grid import Case
+from biped_opt.study.running import running_cases
 from biped_opt.vocabulary import is_converged
 
-__all__ = ["Progress"]
+__all__ = ["REFRESH_INTERVAL", "Progress"]
+
+REFRESH_INTERVAL = 10.0
+"""Seconds between redraws of the bar while no case finishes (the running cases' times) [s]."""
 
 
 class Progress:
@@ -25,6 +31,7 @@ class Progress:
         self.failed = 0
         self.done = 0
         self.bar = None
+        self._refreshed = time.monotonic()
         self._scan(update=False)
         if enabled:
             self.bar = tqdm(total=len(cases), initial=self.done, unit="case", desc="sweep")
@@ -35,9 +42,24 @@ class Progress:
         if not is_converged(status):
             self.failed += 1
 
+    def running(self, now: float | None = None) -> str:
+        """The cases being solved, longest first, each with its time so far: ``"walk-soft-
+        v0.400-f0.010 12m, run-rigid-v0.300-f0.010 40s"`` (empty when none)."""
+        now = time.time() if now is None else now
+        started = running_cases(self.folder)
+        parts = []
+        for case_id, t0 in sorted(started.items(), key=lambda kv: kv[1]):
+            if f"{case_id}.json" in self.remaining:
+                parts.append(f"{case_id} {_elapsed(now - t0)}")
+        return ", ".join(parts)
+
     def _postfix(self) -> None:
         if self.bar is not None:
-            self.bar.set_postfix(failed=self.failed, remaining=len(self.remaining), refresh=False)
+            fields = {"failed": self.failed, "remaining": len(self.remaining)}
+            running = self.running()
+            if running:
+                fields["running"] = running
+            self.bar.set_postfix(fields, refresh=False)
 
     def _scan(self, update: bool = True) -> None:
         try:
@@ -52,9 +74,14 @@ class Progress:
             except Exception:  # noqa: BLE001 - counted as failed; the table will say why
                 status = None
             self._count(status)
-        if update and new and self.bar is not None:
-            self._postfix()
-            self.bar.update(len(new))
+        if update and self.bar is not None:
+            if new:
+                self._postfix()
+                self.bar.update(len(new))
+            elif time.monotonic() - self._refreshed >= REFRESH_INTERVAL:
+                self._postfix()  # the running cases and their times
+                self.bar.refresh()
+                self._refreshed = time.monotonic()
 
     def mark(self, case_id: str, status: str) -> None:
         """Count a case that this process has just finished."""
@@ -76,3 +103,13 @@ class Progress:
             self._postfix()
             self.bar.refresh()
             self.bar.close()
+
+
+def _elapsed(seconds: float) -> str:
+    """``40s``, ``12m``, ``2h05`` from seconds [s]."""
+    s = max(0, int(seconds))
+    if s < 60:
+        return f"{s}s"
+    if s < 3600:
+        return f"{s // 60}m"
+    return f"{s // 3600}h{(s % 3600) // 60:02d}"

@@ -66,6 +66,7 @@ from biped_opt.study.grid import Case, chains
 from biped_opt.study.payloads import DATA_PAYLOAD, PICKLE_PAYLOAD, PayloadIO
 from biped_opt.study.pool import Chain, ChainPool, dask_client
 from biped_opt.study.progress import Progress
+from biped_opt.study.running import remove_running
 from biped_opt.study.table import Table
 from biped_opt.study.workers import set_worker_threads
 
@@ -148,6 +149,7 @@ def run_sweep(
     chain_list = chains(cases)
     with folder_lock(out):
         remove_stale_temps(out / CASES_DIR)
+        remove_running(out / CASES_DIR)
         if retry_failed:
             retire_failed(out, cases)
         bar = Progress(out, cases, progress)
