@@ -54,8 +54,13 @@ def test_only_a_cap_below_the_physical_bound_triggers_refinement():
     assert reasons == ["stiffness hip on the mesh cap"]
     drifting = _fake_result({"ankle": free}, drift=3e-3)
     assert "drift" in _refine_reasons(drifting, GaitOptions(), Refinement())[0]
+    # a failure is refined only when a stiffness sits on its mesh cap (the cap may be why)
     failed = _fake_result({"hip": on_cap}, drift=1.0, status=Status.MAX_ITER)
-    assert _refine_reasons(failed, GaitOptions(), Refinement()) == []
+    assert _refine_reasons(failed, GaitOptions(), Refinement()) == [
+        "max_iter with stiffness hip on the mesh cap"
+    ]
+    failed_free = _fake_result({"ankle": free}, drift=1.0, status=Status.MAX_ITER)
+    assert _refine_reasons(failed_free, GaitOptions(), Refinement()) == []
 
 
 def test_an_open_loop_triggers_refinement():
@@ -225,3 +230,48 @@ def test_the_mesh_check_raises_the_degree_before_it_doubles_the_intervals(monkey
     assert [len(x["refine_because"]) for x in rounds] == [1, 1, 0]
     assert "mesh_change" not in rounds[1] and rounds[2]["mesh_change"]["cot"] < 1e-3
     assert r.meta["mesh_independent"] and r.meta["resolved"]
+
+
+def test_a_failed_solve_with_its_stiffness_on_the_mesh_cap_is_solved_again_on_a_finer_mesh(
+    monkeypatch,
+):
+    """Springs held soft by a coarse mesh's cap can make a gait infeasible (the soft run at
+    0.1 m/s on (6, 30): k = 1.6 / 1.4 / 0.6 N m/rad, infeasible): such a failure is refined
+    and solved again from the default start; a failure with no stiffness on a cap is not."""
+    import biped_opt.gaits.refine as refine
+
+    def meta(status, capped):
+        upper = 1.6 if capped else 300.0
+        bound = {"value": 1.6, "lower": 0.8, "upper": upper, "active": "upper" if capped else None}
+        return {
+            "status": status,
+            "gait": "run",
+            "cot": 10.9 if status != "optimal" else 0.6,
+            "stiffness": {"hip": 1.6},
+            "active_bounds": {"stiffness": {"hip": bound}},
+            "verification": {"resim_drift_local": 1e-6, "loop_gap": 1e-12},
+        }
+
+    seen = []
+
+    def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
+        seen.append((options.degree, warm_start))
+        first = len(seen) == 1
+        return GaitResult(meta=meta("infeasible" if first else "optimal", first), solution=None)
+
+    monkeypatch.setattr(refine, "solve_gait", fake_solve)
+    request = refine.GaitRequest("run", "soft", 0.1, 0.01)
+    r = refine.solve_resolved(None, request, GaitOptions())
+    assert [d for d, _ in seen] == [3, 5] and seen[1][1] is None
+    rounds = r.meta["mesh_refinement"]
+    assert rounds[0]["refine_because"] == ["infeasible with stiffness hip on the mesh cap"]
+    assert r.meta["resolved"] and r.status == "optimal"
+
+    def failing(robot, request, options, solver=None, warm_start=None, verify=True):
+        seen.append((options.degree, warm_start))
+        return GaitResult(meta=meta("infeasible", False), solution=None)
+
+    seen.clear()
+    monkeypatch.setattr(refine, "solve_gait", failing)
+    r = refine.solve_resolved(None, request, GaitOptions())
+    assert len(seen) == 1 and not r.meta["resolved"]

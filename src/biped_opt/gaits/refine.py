@@ -4,7 +4,8 @@ The stiffness upper bound of a series-elastic gait is capped so that the fastest
 stays resolved by the collocation mesh (:attr:`GaitOptions.resolution`).  The cap comes from
 the mesh, not from the robot: when the optimum sits on it, the reported stiffness and cost are
 artefacts of the discretisation.  :func:`solve_resolved` re-solves such a gait on finer meshes,
-each warm-started from the last, until
+each warm-started from the last (a failed solve whose stiffness sits on its mesh cap is
+re-solved from the default start on the finer mesh: the cap can make a gait infeasible), until
 
 * no stiffness sits on a cap below the physical bound ``GaitOptions.stiffness_bounds[1]``,
 * the local re-simulation drift is at most :data:`RESOLVED_DRIFT`, and
@@ -192,11 +193,12 @@ def solve_resolved(
             why = _mesh_reason(history)
             if why is not None:
                 history[-1]["refine_because"] = reasons = [why]
-        if not reasons or not result.success or len(history) > refinement.max_rounds:
+        if not reasons or len(history) > refinement.max_rounds:
             break
         # the degree first (also for the mesh check), then twice the intervals
         options = refined_options(options, request.gait)
-        result = solve_gait(robot, request, options, solver, warm_start=result, verify=True)
+        seed = result if result.success else None  # after a failure: the default start
+        result = solve_gait(robot, request, options, solver, warm_start=seed, verify=True)
     result.meta["mesh_refinement"] = history
     resolved = result.status is Status.OPTIMAL and not history[-1]["refine_because"]
     result.meta["resolved"] = bool(resolved)
@@ -224,10 +226,13 @@ def _start_mesh(options: GaitOptions, warm_start, gait) -> GaitOptions:
 
 
 def _refine_reasons(result: GaitResult, options: GaitOptions, refinement: Refinement) -> list[str]:
-    """Why a converged result needs a finer mesh (empty: it does not)."""
+    """Why a result needs a finer mesh (empty: it does not).  A failed result needs one only
+    when a stiffness sits on its mesh cap: springs held that soft by the mesh can make a gait
+    infeasible (soft running at low speed on the default mesh)."""
+    capped = capped_stiffness(result, options)
     if not result.success:
-        return []
-    reasons = [f"stiffness {label} on the mesh cap" for label in capped_stiffness(result, options)]
+        return [f"{result.status} with stiffness {label} on the mesh cap" for label in capped]
+    reasons = [f"stiffness {label} on the mesh cap" for label in capped]
     if _drift(result) > refinement.drift_limit:
         reasons.append(f"re-simulation drift {_drift(result):.2g} > {refinement.drift_limit:g}")
     gap = _loop_gap(result)
