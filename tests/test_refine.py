@@ -108,7 +108,9 @@ def test_a_refined_warm_start_lends_its_final_mesh():
     assert _start_mesh(GaitOptions(), plain, "walk") == GaitOptions()
 
 
-def test_a_mesh_checked_warm_start_lends_the_mesh_it_was_checked_against():
+def test_a_mesh_checked_warm_start_suggests_half_the_mesh_it_was_checked_against():
+    """A chain must not climb a level at every case: a seed checked on (96, 32) against
+    (48, 16) starts the next case on (24, 8) at degree 5, never below the given mesh."""
     from biped_opt.gaits.refine import _start_mesh
 
     rounds = [
@@ -117,7 +119,23 @@ def test_a_mesh_checked_warm_start_lends_the_mesh_it_was_checked_against():
     ]
     seed = GaitResult(meta={"gait": "walk", "mesh_refinement": rounds}, solution=None)
     o = _start_mesh(GaitOptions(), seed, "walk")
-    assert (o.intervals, o.degree) == ((48, 16), 5)
+    assert (o.intervals, o.degree) == ((24, 8), 5)
+    run_rounds = [
+        {"intervals": [24, 120], "degree": 5},
+        {"intervals": [48, 240], "degree": 5, "mesh_change": {"cot": 1e-4, "stiffness": 0.0}},
+    ]
+    seed = GaitResult(meta={"gait": "run", "mesh_refinement": run_rounds}, solution=None)
+    o = _start_mesh(GaitOptions(), seed, "run")
+    assert (o.intervals, o.degree) == ((12, 60), 5)
+    # checked against the given mesh itself: the given intervals at the seed's degree
+    rigid = [
+        {"intervals": [24, 8], "degree": 3},
+        {"intervals": [24, 8], "degree": 5},
+        {"intervals": [48, 16], "degree": 5, "mesh_change": {"cot": 4e-4, "stiffness": 0.0}},
+    ]
+    seed = GaitResult(meta={"gait": "walk", "mesh_refinement": rigid}, solution=None)
+    o = _start_mesh(GaitOptions(), seed, "walk")
+    assert (o.phase_intervals("walk"), o.degree) == ((24, 8), 5)
 
 
 def _round(intervals, degree, cot, k, status="optimal"):

@@ -209,20 +209,27 @@ def solve_resolved(
 
 
 def _start_mesh(options: GaitOptions, warm_start, gait) -> GaitOptions:
-    """The finer of the given mesh and the final mesh of a refined warm start: a neighbouring
-    gait that needed a finer mesh most likely needs it too, and starting there saves the
-    rounds that would rediscover it.  When the warm start's last round was its mesh check (it
-    holds ``mesh_change``), the mesh it was checked against is lent: the check's finer mesh
-    then comes next, instead of one twice finer again."""
+    """The finer of the given mesh and the mesh a refined warm start suggests: a neighbouring
+    gait that needed a finer mesh most likely needs one too, and starting there saves the rounds
+    that would rediscover it.  A warm start that ends with its mesh check (its last round holds
+    ``mesh_change``) suggests half the intervals of the mesh it was checked against, at the same
+    degree: the check of the new gait then begins one level below where the neighbour's passed,
+    so a chain of cases does not climb a level each time a check needs one more round (or a
+    round changed branch), while a gait that needs the neighbour's mesh reaches it in one more,
+    cheaper, solve."""
     rounds = warm_start.meta.get("mesh_refinement") if isinstance(warm_start, GaitResult) else None
     if not rounds or warm_start.meta.get("gait") != Gait(gait).value:
         return options
-    last = rounds[-2] if len(rounds) > 1 and "mesh_change" in rounds[-1] else rounds[-1]
+    checked = len(rounds) > 1 and "mesh_change" in rounds[-1]
+    last = rounds[-2] if checked else rounds[-1]
     n_given = options.phase_intervals(gait)
     n_seed = tuple(int(n) for n in last["intervals"])
-    if int(last["degree"]) < options.degree or sum(n_seed) < sum(n_given):
+    if checked and all(n % 2 == 0 for n in n_seed):
+        n_seed = tuple(n // 2 for n in n_seed)
+    if int(last["degree"]) < options.degree:
         return options
-    return replace(options, degree=int(last["degree"]), intervals=n_seed)
+    intervals = n_seed if sum(n_seed) >= sum(n_given) else tuple(n_given)
+    return replace(options, degree=int(last["degree"]), intervals=intervals)
 
 
 def _refine_reasons(result: GaitResult, options: GaitOptions, refinement: Refinement) -> list[str]:
