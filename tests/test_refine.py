@@ -293,3 +293,47 @@ def test_a_failed_solve_with_its_stiffness_on_the_mesh_cap_is_solved_again_on_a_
     monkeypatch.setattr(refine, "solve_gait", failing)
     r = refine.solve_resolved(None, request, GaitOptions())
     assert len(seen) == 1 and not r.meta["resolved"]
+
+
+def test_a_refined_round_that_fails_warm_is_solved_again_from_the_default_start(monkeypatch):
+    """The soft run at 0.1 m/s: optimal on (6, 30) at degree 5 but drifting, then
+    restoration_failed on (12, 60) warm-started from it; the round is solved again from the
+    default start, recorded as such, and the mesh check still compares it with the round on
+    half its intervals."""
+    import biped_opt.gaits.refine as refine
+
+    def meta(status, cot, drift):
+        return {
+            "status": status,
+            "gait": "run",
+            "cot": cot,
+            "stiffness": {"hip": 11.0},
+            "active_bounds": {"stiffness": {}},
+            "verification": {"resim_drift_local": drift, "loop_gap": 1e-12},
+        }
+
+    seen = []
+
+    def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
+        iv = options.phase_intervals("run")
+        seen.append((iv, options.degree, warm_start is not None))
+        if iv == (12, 60) and warm_start is not None:
+            return GaitResult(meta=meta("restoration_failed", 1.1, None), solution=None)
+        cot = {(6, 30): 0.846, (12, 60): 0.80, (24, 120): 0.801}[iv]
+        drift = 1.2e-2 if iv == (6, 30) else 1e-6
+        return GaitResult(meta=meta("optimal", cot, drift), solution=None)
+
+    monkeypatch.setattr(refine, "solve_gait", fake_solve)
+    request = refine.GaitRequest("run", "soft", 0.1, 0.01)
+    checked = Refinement(max_rounds=4, mesh_check=True)
+    r = refine.solve_resolved(None, request, GaitOptions(degree=5), refinement=checked)
+    assert seen == [
+        ((6, 30), 5, False),
+        ((12, 60), 5, True),
+        ((12, 60), 5, False),
+        ((24, 120), 5, True),
+    ]
+    rounds = r.meta["mesh_refinement"]
+    assert rounds[1]["warm_start_failed"] == "restoration_failed" and rounds[1]["cot"] == 0.80
+    assert "warm_start_failed" not in rounds[2] and rounds[2]["mesh_change"]["cot"] < 0.01
+    assert r.meta["mesh_independent"] and r.meta["resolved"]

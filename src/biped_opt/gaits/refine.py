@@ -5,7 +5,8 @@ stays resolved by the collocation mesh (:attr:`GaitOptions.resolution`).  The ca
 the mesh, not from the robot: when the optimum sits on it, the reported stiffness and cost are
 artefacts of the discretisation.  :func:`solve_resolved` re-solves such a gait on finer meshes,
 each warm-started from the last (a failed solve whose stiffness sits on its mesh cap is
-re-solved from the default start on the finer mesh: the cap can make a gait infeasible), until
+re-solved from the default start on the finer mesh: the cap can make a gait infeasible; a
+warm-started round that fails is solved again from the default start on its mesh), until
 
 * no stiffness sits on a cap below the physical bound ``GaitOptions.stiffness_bounds[1]``,
 * the local re-simulation drift is at most :data:`RESOLVED_DRIFT`, and
@@ -177,7 +178,8 @@ def solve_resolved(
 
     Returns:
         The last result, verified, with ``meta["mesh_refinement"]``: one record per solve
-        (intervals, degree, status, cot, stiffness, drift, what triggered the next round) and
+        (intervals, degree, status, cot, stiffness, drift, what triggered the next round,
+        ``warm_start_failed`` when the round was solved again from the default start) and
         ``meta["resolved"]``: True when the last solve is optimal with no stiffness on a mesh
         cap, a drift within the limit and its loops closed (and, with ``mesh_check``, within
         the tolerances of the solve on half its intervals: ``meta["mesh_independent"]``).
@@ -186,9 +188,12 @@ def solve_resolved(
     refinement = refinement or Refinement()
     result = solve_gait(robot, request, options, solver, warm_start=warm_start, verify=True)
     history = []
+    warm_failed = None  # status of this round's warm-started solve when it failed
     for _ in range(int(refinement.max_rounds) + 1):
         reasons = _refine_reasons(result, options, refinement)
         history.append(_round_record(result, options, reasons))
+        if warm_failed is not None:
+            history[-1]["warm_start_failed"] = warm_failed
         if not reasons and result.success and refinement.mesh_check:
             why = _mesh_reason(history)
             if why is not None:
@@ -199,6 +204,10 @@ def solve_resolved(
         options = refined_options(options, request.gait)
         seed = result if result.success else None  # after a failure: the default start
         result = solve_gait(robot, request, options, solver, warm_start=seed, verify=True)
+        warm_failed = None
+        if seed is not None and not result.success:  # the finer mesh from the default start
+            warm_failed = str(result.status)
+            result = solve_gait(robot, request, options, solver, warm_start=None, verify=True)
     result.meta["mesh_refinement"] = history
     resolved = result.status is Status.OPTIMAL and not history[-1]["refine_because"]
     result.meta["resolved"] = bool(resolved)
