@@ -162,6 +162,7 @@ def test_report_sets_numbers_beside_the_papers(study_dir):
     assert "Converged: 2 of 2 cases (100.0 %)" in text
     assert "rigid run not in this grid" in text
     assert "Flat-foot landing" in text and "Local optima" in text
+    assert "each case is refined" in text and "(mesh-checked)" not in text  # refine, no check
     assert "Fig. 7" in text and "skipped" in text
     for cid in CASE_IDS:
         assert cid in text
@@ -254,3 +255,12 @@ def test_a_folder_written_before_a_setting_existed_resumes(tmp_path):
     _check_settings_file(tmp_path, settings)  # no error
     with pytest.raises(ProblemDefinitionError, match="foot_length_scale"):
         _check_settings_file(tmp_path, StudySettings(intervals=(10, 4), foot_length_scale=0.8))
+
+
+def test_the_report_says_how_the_meshes_were_chosen():
+    from biped_opt.study.report import _mesh_policy
+
+    assert "no refinement" in _mesh_policy({"refine": False})
+    refined = _mesh_policy({"refine": True, "mesh_check": False})
+    assert "each case is refined" in refined and "mesh-checked" not in refined
+    assert "(mesh-checked)" in _mesh_policy({"refine": True, "mesh_check": True})

@@ -57,9 +57,9 @@ crossing speeds:
   Radau degree 3).  A soft gait that would want stiffer springs gets the cap (the soft walks'
   hips and knees do on the default mesh), which changes the soft CoT and K_zz (Fig. 7) compared
   with the paper's.
-- **Collocation mesh.**  Each phase has only a few Radau intervals (see the settings above).
-  A coarse mesh changes the CoT by discretisation error, and in soft gaits it bounds the
-  stiffness (previous item).  Transition speeds are interpolated linearly between the grid
+- **Collocation mesh.**  A coarse mesh changes the CoT by discretisation error, and in soft
+  gaits it bounds the stiffness (previous item); see the settings above for how the meshes of
+  this study were chosen.  Transition speeds are interpolated linearly between the grid
   speeds, so their resolution is the grid step.
 - **Stride law and clearance window.**  Eq. (14) is read dimensionless with the leg length of
   our model (0.34 m).  The clearance f_h holds over the middle of the swing (normalised time
@@ -179,10 +179,27 @@ def _grid_section(study: Mapping[str, Any]) -> Lines:
         f"- clearances f_h [m]: {', '.join(f'{v:g}' for v in grid.get('clearances', []))}",
         f"- collocation intervals: {settings.get('intervals') or _default_intervals()}"
         f", degree {settings.get('degree')}, IPOPT max_iter {settings.get('max_iter')}",
+        f"- mesh: {_mesh_policy(settings)}",
         f"- wall time of this run: {fmt(study.get('wall_time_s'), 4, ' s')} "
         f"({study.get('solved_this_run', '?')} cases solved in it); sum of the case wall times "
         f"over all runs: {fmt(study.get('case_wall_time_sum_s'), 4, ' s')}",
     ]
+
+
+def _mesh_policy(settings: Mapping[str, Any]) -> str:
+    """How the study's meshes were chosen, from its settings (``refine``, ``mesh_check``)."""
+    if not settings.get("refine", True):
+        return "as given above for every case (no refinement)"
+    text = (
+        "the above is the first mesh; each case is refined (degree 5, then twice the intervals) "
+        "until no stiffness sits on a mesh cap, the local drift is <= 1e-3 and the loops close"
+    )
+    if settings.get("mesh_check"):
+        text += (
+            ", then until twice the intervals at the same degree change the CoT by < 1 % and "
+            "every stiffness by < 5 % (mesh-checked)"
+        )
+    return text + "; the mesh of each case is in its record (`cases/<case id>.json`, `mesh`)"
 
 
 def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
