@@ -31,7 +31,8 @@ def _marker(out_dir: str | os.PathLike, case: Case) -> Path:
 def mark_running(out_dir: str | os.PathLike, case: Case) -> Path:
     """Write the marker of ``case`` (its id and the start time [s since the epoch])."""
     path = _marker(out_dir, case)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}")
+    # a temp name that remove_stale_temps (case_files) clears if the writer is killed
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     tmp.write_text(json.dumps({"case_id": case.id, "started_at": time.time()}))
     os.replace(tmp, path)
     return path
