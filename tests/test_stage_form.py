@@ -124,6 +124,28 @@ def test_fatrop_reaches_the_ipopt_optimum(robot) -> None:
     assert np.all(np.isfinite(got.lam_g)) and np.all(np.isfinite(got.lam_x))
 
 
+def test_fatrop_solves_the_nlp_it_is_given_not_the_first_of_its_structure(robot) -> None:
+    """Two rigid walks of one structure (0.4 and 0.3 m/s: the same expressions, other row bounds
+    for the stride and the total duration).  fatrop's solver, made for the first, solves the
+    second to IPOPT's optimum and satisfies the second's own rows (with the first's row bounds
+    the fixed total-duration row is violated and the solve ends infeasible)."""
+    first = build_gait(robot, "walk", "rigid", 0.4, 0.01).nlp
+    nlp = build_gait(robot, "walk", "rigid", 0.3, 0.01).nlp
+    assert nlp.structure_key() == first.structure_key()
+    assert not np.array_equal(nlp.lbg, first.lbg)
+    fatrop = dataclasses.replace(DEFAULT_SOLVER, nlp_solver="fatrop")
+    with first.fixed({b: first.guess[b.indices] for b in switch_blocks(first)}):
+        solve(first, fatrop)  # makes the structure's solver (one per structure and options)
+    with nlp.fixed({b: nlp.guess[b.indices] for b in switch_blocks(nlp)}):
+        ref = solve(nlp, DEFAULT_SOLVER)
+        got = solve(nlp, fatrop)
+    assert ref.status is Status.OPTIMAL
+    assert got.status is Status.OPTIMAL, got.return_status
+    assert got.cost == pytest.approx(ref.cost, rel=1e-5)
+    g = np.asarray(ca.Function("g", [nlp.w, nlp.c], [nlp.g])(got.w, nlp.c_value)).ravel()
+    assert np.max(np.maximum(nlp.lbg - g, g - nlp.ubg)) <= 1e-6
+
+
 def test_fatrop_reports_a_violated_fixed_row_as_infeasible(robot) -> None:
     """Both durations fixed at values whose sum is not the total duration: the constant row
     cannot hold, and the solve says so without running."""

@@ -281,7 +281,8 @@ def fatrop_solve(
     p = np.concatenate([nlp.c_value, scale])
     lby, uby = form.bounds(nlp.lbx, nlp.ubx)
     y0 = np.clip(form.y_from_w(x0), lby, uby)
-    lbg, ubg = form.lbg * scale, form.ubg * scale
+    lbg, ubg = form.row_bounds(nlp.lbg, nlp.ubg)  # this NLP's bounds, not the form's first
+    lbg, ubg = lbg * scale, ubg * scale
     g0 = np.asarray(entry.functions.jac_g(y0, p)[0], dtype=float).ravel()
     release, feasible = _released_rows(entry, lby, uby, lbg, ubg, g0, options.constr_viol_tol)
     if not feasible:

@@ -46,7 +46,6 @@ class StageForm:
         home: position in y of each original variable, shape (n_w,).
         row_src: original row of each stage-form row (-1 for an added row), shape (n_g,).
         sign: +1 / -1 per stage-form row: the row is ``sign * g_original[row_src]``.
-        lbg, ubg: bounds of the stage-form rows.
         elements, order: the stage-form NLP as elements and their row permutation.
     """
 
@@ -57,8 +56,6 @@ class StageForm:
     home: np.ndarray
     row_src: np.ndarray
     sign: np.ndarray
-    lbg: np.ndarray
-    ubg: np.ndarray
     elements: list[Element]
     order: np.ndarray
 
@@ -98,6 +95,23 @@ class StageForm:
         lby, uby = np.full(self.n_y, -np.inf), np.full(self.n_y, np.inf)
         lby[self.home], uby[self.home] = lbx, ubx
         return lby, uby
+
+    def row_bounds(self, lbg: np.ndarray, ubg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the stage-form rows from the original row bounds ``lbg``, ``ubg`` (a row
+        with sign -1 gets the negated, swapped bounds; an added row is an equality to 0).
+
+        The form holds no bounds of its own: it is shared by every NLP of the same structure
+        (:meth:`~biped_opt.ocp.nlp.NLP.structure_key`), and those differ in their row bounds
+        (a gait's total duration and stride follow its speed, its clearance rows its clearance).
+        """
+        lo_s, hi_s = np.zeros(self.n_g), np.zeros(self.n_g)
+        orig = self.row_src >= 0
+        lo = np.asarray(lbg, dtype=float)[self.row_src[orig]]
+        hi = np.asarray(ubg, dtype=float)[self.row_src[orig]]
+        neg = self.sign[orig] < 0
+        lo_s[orig] = np.where(neg, -hi, lo)
+        hi_s[orig] = np.where(neg, -lo, hi)
+        return lo_s, hi_s
 
     def y_from_w(self, w: np.ndarray) -> np.ndarray:
         """The stage vector of an original decision vector (copies take its values)."""
@@ -243,16 +257,8 @@ def stage_form(nlp) -> StageForm:
     n_y, n_g = len(lay.src), len(row_src)
     order = check_elements(elements, n_y, n_g)
     row_src_a, sign_a = np.asarray(row_src, dtype=np.int64), np.asarray(sign)
-    lbg, ubg = np.zeros(n_g), np.zeros(n_g)
-    orig = row_src_a >= 0
-    lo, hi = nlp.lbg[row_src_a[orig]], nlp.ubg[row_src_a[orig]]
-    neg = sign_a[orig] < 0
-    lbg[orig] = np.where(neg, -hi, lo)
-    ubg[orig] = np.where(neg, -lo, hi)
     src = np.asarray(lay.src, dtype=np.int64)
-    return StageForm(
-        lay.nx, lay.nu, ng, src, lay.home, row_src_a, sign_a, lbg, ubg, elements, order
-    )
+    return StageForm(lay.nx, lay.nu, ng, src, lay.home, row_src_a, sign_a, elements, order)
 
 
 def _staged_elements(
