@@ -143,3 +143,43 @@ def test_stage_attempts_put_fatrop_between_the_adaptive_attempt_and_the_retry():
         " (monotone retry)",
     ]
     assert ocp_staged.stage_attempts(OPTS) == [("", OPTS)]  # monotone: one attempt
+
+
+@pytest.mark.parametrize("warm", [False, True])
+def test_fatrop_first_begins_a_cold_solve_and_ipopt_the_warm_steps(monkeypatch, warm):
+    """``first_solver="fatrop"``: a solve without a dual warm start tries fatrop first, the stage
+    after it begins with what solved the stage before, and the switching-time steps begin with
+    IPOPT; a warm-started solve begins with IPOPT.  (The spy solves every call with IPOPT: the
+    order of the attempts is what is tested.)"""
+    nlp = _two_phase_nlp()
+    adaptive = dataclasses.replace(OPTS, mu_strategy="adaptive")
+    calls: list[tuple[str, str]] = []
+    real = ocp_staged.solve
+
+    def spy(nlp_, opts, *args, **kwargs):
+        calls.append(opts.nlp_solver)
+        return real(nlp_, dataclasses.replace(opts, nlp_solver="ipopt"), *args, **kwargs)
+
+    settings = ocp_staged.StagedSettings(first_solver="fatrop")
+    start = ocp_staged.staged_solve(nlp, adaptive) if warm else None
+    monkeypatch.setattr(ocp_staged, "solve", spy)
+    stages: list[dict] = []
+    sol = ocp_staged.staged_solve(
+        nlp, adaptive, warm_start=start, fix_parameters=("target",), stages=stages,
+        settings=settings,
+    )  # fmt: skip
+    assert sol.success
+    names = [st["stage"] for st in stages]
+    solves = [n for n in names if n != "switch time result"]  # one record per call
+    steps = [c for c, n in zip(calls, solves, strict=True) if n == "switch time step"]
+    assert steps and set(steps) == {"ipopt"}
+    if warm:
+        assert calls[:2] == ["ipopt", "ipopt"]
+        assert names[:2] == ["fixed durations and target", "target released"]
+    else:
+        assert calls[:2] == ["fatrop", "fatrop"]
+        assert names[:2] == ["fixed durations and target (fatrop)", "target released (fatrop)"]
+    default = ocp_staged.stage_attempts(adaptive, settings)
+    assert [s for s, _ in default] == ["", " (fatrop)", " (monotone retry)"]
+    first = ocp_staged.stage_attempts(adaptive, settings, fatrop_first=True)
+    assert [s for s, _ in first] == [" (fatrop)", "", " (monotone retry)"]

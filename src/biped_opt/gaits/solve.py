@@ -109,7 +109,18 @@ fatrop solved the fixed-k stage from the rigid gait in 53 iterations and the rel
 switches the attempt off."""
 
 
-def _settings(max_switch_steps: int = 6) -> ocp_staged.StagedSettings:
+FIRST_SOLVER: dict[Gait, str] = {Gait.WALK: "ipopt", Gait.RUN: "fatrop"}
+"""Solver of the first stage of a gait solve started without a dual warm start (from the
+default guess, a lifted rigid gait or a resampled one; :attr:`StagedSettings.first_solver`).
+Measured at f_h 0.01 m on the default meshes from the default guess (the same optimum to 1e-9
+either way): rigid run 0.2 / 0.4 / 0.8 m/s 83 / 59 / 86 iterations with fatrop first against
+134 / 163 / 168 with IPOPT first; the soft run at 0.4 m/s 97 soft iterations against 422 (its
+adaptive IPOPT attempt stalls after 322 and fatrop then solves the stage).  On walks fatrop is
+slower per iteration, needs more iterations (rigid walk 88 against 49) and fails in the soft
+walk's stiffness-released stage (docs/performance.md), so walks start with IPOPT."""
+
+
+def _settings(max_switch_steps: int = 6, gait: Gait | str = Gait.WALK) -> ocp_staged.StagedSettings:
     """The staged-solve settings of gait solves (this module's constants, read at call time)."""
     return ocp_staged.StagedSettings(
         attempt_iterations=ADAPTIVE_ATTEMPT_ITERATIONS,
@@ -117,6 +128,7 @@ def _settings(max_switch_steps: int = 6) -> ocp_staged.StagedSettings:
         step_iterations=SWITCH_STEP_ITERATIONS,
         max_switch_steps=max_switch_steps,
         fatrop_iterations=FATROP_ATTEMPT_ITERATIONS,
+        first_solver=FIRST_SOLVER.get(gait, "ipopt"),  # a user's schedule: IPOPT first
     )
 
 
@@ -161,7 +173,7 @@ def staged_solve(
         warm_start=warm_start,
         fix_parameters=(STIFFNESS,) if cold_soft else (),
         stages=stages,
-        settings=_settings(max_switch_steps),
+        settings=_settings(max_switch_steps, gp.stride.gait),
     )
 
 

@@ -3,7 +3,9 @@
 fatrop factorises the KKT system by a Riccati recursion over the stages of an OCP, so the NLP is
 first rewritten in stage form (:mod:`biped_opt.ocp.stage_form`); the derivatives are the element
 derivatives of that form (:mod:`biped_opt.ocp.structured`), handed to fatrop through the
-function cache of its nlpsol.  One solver is kept per NLP structure.
+function cache of its nlpsol.  One solver is kept per NLP structure and options; the variable
+and row bounds of every call are those of the NLP being solved (NLPs of one structure differ in
+them, e.g. a gait's stride and total duration follow its speed).
 
 Two differences to the IPOPT path:
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from dataclasses import replace as dataclass_replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -55,6 +55,10 @@ class StagedSettings:
         max_switch_steps: largest number of outer switching-time steps.
         fatrop_iterations: cap of the fatrop attempt between a failed adaptive attempt and the
             monotone retry (:func:`stage_attempts`); 0: no fatrop attempt.
+        first_solver: ``"ipopt"``, or ``"fatrop"``: a solve started without a dual warm start
+            tries fatrop before the adaptive IPOPT attempt in its first stage (the stages after
+            it begin with the attempt that solved the stage before; the warm-started
+            switching-time steps begin with IPOPT, which takes the dual start fatrop does not).
     """
 
     attempt_iterations: int = 600
@@ -62,6 +66,7 @@ class StagedSettings:
     step_iterations: int = 400
     max_switch_steps: int = 6
     fatrop_iterations: int = 300
+    first_solver: Literal["ipopt", "fatrop"] = "ipopt"
 
 
 def stage_solver_options(
@@ -87,12 +92,13 @@ def stage_solver_options(
 
 
 def stage_attempts(
-    solver: SolverOptions, settings: StagedSettings | None = None
+    solver: SolverOptions, settings: StagedSettings | None = None, fatrop_first: bool = False
 ) -> list[tuple[str, SolverOptions]]:
     """The attempts of one stage, in order, as (label suffix, options): the first attempt;
     when it has a monotone retry (:func:`stage_solver_options`), first fatrop from the same
     start (capped at ``settings.fatrop_iterations``, without the stall rule), then the retry.
-    A stage stops at its first converged attempt."""
+    With ``fatrop_first`` (and a fatrop attempt) the fatrop attempt comes before the adaptive
+    one.  A stage stops at its first converged attempt."""
     settings = settings or StagedSettings()
     first, retry = stage_solver_options(solver, settings)
     attempts = [("", first)]
@@ -100,23 +106,24 @@ def stage_attempts(
         if settings.fatrop_iterations > 0:
             cap = min(int(solver.max_iter), int(settings.fatrop_iterations))
             fatrop = dataclass_replace(solver, nlp_solver="fatrop", stall=None, max_iter=cap)
-            attempts.append((FATROP_SUFFIX, fatrop))
+            attempts.insert(0 if fatrop_first else 1, (FATROP_SUFFIX, fatrop))
         attempts.append((RETRY_SUFFIX, retry))
     return attempts
 
 
 def _ordered_attempts(
-    solver: SolverOptions, settings: StagedSettings, stages: list
+    solver: SolverOptions, settings: StagedSettings, stages: list, fatrop_first: bool = False
 ) -> list[tuple[str, SolverOptions]]:
     """:func:`stage_attempts`, with the attempt that solved the stage before (the suffix of the
     last record, when that record converged) moved to the front."""
-    attempts = stage_attempts(solver, settings)
-    solved = bool(stages) and stages[-1].get("status") in ("optimal", "acceptable")
-    last = stages[-1]["stage"] if solved else ""
-    for k, (suffix, _) in enumerate(attempts):
-        if k and last.endswith(suffix):
-            return [attempts[k]] + attempts[:k] + attempts[k + 1 :]
-    return attempts
+    attempts = stage_attempts(solver, settings, fatrop_first)
+    if not stages or stages[-1].get("status") not in ("optimal", "acceptable"):
+        return attempts
+    last = stages[-1]["stage"]
+    named = [k for k, (suffix, _) in enumerate(attempts) if suffix and last.endswith(suffix)]
+    plain = [k for k, (suffix, _) in enumerate(attempts) if not suffix]
+    k = (named or plain or [0])[0]
+    return [attempts[k]] + attempts[:k] + attempts[k + 1 :]
 
 
 def switch_blocks(nlp: NLP) -> list[VariableBlock]:
@@ -196,8 +203,11 @@ def staged_solve(
         x0 = np.clip(x0, nlp.lbx, nlp.ubx)
         for b in durations:
             nlp.fix(b, x0[b.indices])
+        cold = warm_start is None and settings.first_solver == "fatrop"
         with nlp.fixed({b: x0[b.indices] for b in params}):
-            sol = _solve_with_fallback(nlp, solver, x0, warm_start, stages, calls, first, settings)
+            sol = _solve_with_fallback(
+                nlp, solver, x0, warm_start, stages, calls, first, settings, fatrop_first=cold
+            )
         if params and sol.success:
             name = ", ".join(fix_parameters) + " released"
             sol = _solve_with_fallback(nlp, solver, None, sol, stages, calls, name, settings)
@@ -218,12 +228,13 @@ def _solve_with_fallback(
     calls: list,
     name: str,
     settings: StagedSettings,
+    fatrop_first: bool = False,
 ) -> Solution:
     """One stage: the attempts of :func:`stage_attempts` from the same start until one
     converges (with the adaptive barrier strategy: a capped first attempt, fatrop, then the
-    monotone strategy with the full iteration budget); the options that solved the stage before
-    go first."""
-    attempts = _ordered_attempts(solver, settings, stages)
+    monotone strategy with the full iteration budget; fatrop first with ``fatrop_first``); the
+    options that solved the stage before go first."""
+    attempts = _ordered_attempts(solver, settings, stages, fatrop_first)
     sol = None
     for suffix, opts in attempts:
         sol = solve(nlp, opts, initial_guess=x0, warm_start=warm_start)
@@ -244,7 +255,10 @@ class _SwitchSearch:
     def __init__(self, nlp, solver, durations, bounds, stages, calls, settings) -> None:
         self.nlp, self.durations, self.stages, self.calls = nlp, durations, stages, calls
         self.settings = settings
-        self.order = [opts for _, opts in _ordered_attempts(solver, settings, stages)]
+        if settings.first_solver == "fatrop":  # warm-started steps: IPOPT takes the duals
+            self.order = [opts for _, opts in stage_attempts(solver, settings)]
+        else:
+            self.order = [opts for _, opts in _ordered_attempts(solver, settings, stages)]
         self.bounds = [(float(lo[0]), float(hi[0])) for lo, hi in bounds]
         self.d_idx = [int(b.indices[0]) for b in durations]
 
