@@ -14,7 +14,8 @@ Every IPOPT call is a record in ``stages``; the bounds of every block touched ar
 the solve ends, also on an exception.  A stage solved with the adaptive barrier strategy that
 fails is tried again from the same start with fatrop on the NLP's stage form
 (:mod:`biped_opt.ocp.fatrop_solve`), then with IPOPT's monotone strategy
-(:func:`stage_attempts`).
+(:func:`stage_attempts`); with ``StagedSettings.first_solver="fatrop"`` a solve started without
+a dual warm start tries fatrop first.
 """
 
 from __future__ import annotations
