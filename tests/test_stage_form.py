@@ -200,6 +200,19 @@ def test_log_lines_read_an_iteration_table_in_chunks() -> None:
 def test_unknown_nlp_solver_is_refused() -> None:
     with pytest.raises(SolverError, match="nlp_solver must be one of"):
         SolverOptions(nlp_solver="knitro")
+    with pytest.raises(SolverError, match=r"first_solver must be one of \['ipopt', 'fatrop'\]"):
+        SolverOptions(first_solver="knitro")
+
+
+def test_gait_solves_start_running_with_fatrop_unless_told_otherwise() -> None:
+    from biped_opt.gaits import solve as gait_solve
+    from biped_opt.vocabulary import Gait
+
+    assert gait_solve._settings(6, Gait.RUN).first_solver == "fatrop"
+    assert gait_solve._settings(6, Gait.WALK).first_solver == "ipopt"
+    assert gait_solve._settings(6, "hop").first_solver == "ipopt"  # a user's own schedule
+    assert gait_solve._settings(6, Gait.RUN, "ipopt").first_solver == "ipopt"
+    assert gait_solve._settings(6, Gait.WALK, "fatrop").first_solver == "fatrop"
 
 
 def test_the_time_limit_follows_the_pace_of_the_log() -> None:

@@ -10,9 +10,10 @@ Each point (walk / run, rigid / soft, v = 0.4 m/s, f_h = 0.01 m) is solved with
 :func:`biped_opt.gaits.solve.solve_gait` from its default guess (a soft gait seeded by the
 rigid gait of the same stride, as ``biped-opt solve`` does) by two engine variants in the same
 run: ``default`` (the package's defaults: element derivatives, compiled when the library is in
-the cache) and ``reference`` (whole-NLP derivatives on the expanded graph,
-``SolverOptions(derivatives="expanded")``).  Every figure of the default is also given as the
-ratio reference / default.
+the cache; fatrop first in running solves) and ``reference`` (whole-NLP derivatives on the
+expanded graph and IPOPT first in every solve,
+``SolverOptions(derivatives="expanded", first_solver="ipopt")``).  Every figure of the default
+is also given as the ratio reference / default.
 
 Figures of a point (times [s]):
 
@@ -61,7 +62,7 @@ STANDARD_POINTS: tuple[tuple[str, str], ...] = (
 
 VARIANTS: dict[str, dict[str, Any]] = {
     "default": {},
-    "reference": {"derivatives": "expanded"},
+    "reference": {"derivatives": "expanded", "first_solver": "ipopt"},
 }
 """Engine variants: SolverOptions fields changed from :data:`DEFAULT_SOLVER`."""
 

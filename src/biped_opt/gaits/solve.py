@@ -111,7 +111,8 @@ switches the attempt off."""
 
 FIRST_SOLVER: dict[Gait, str] = {Gait.WALK: "ipopt", Gait.RUN: "fatrop"}
 """Solver of the first stage of a gait solve started without a dual warm start (from the
-default guess, a lifted rigid gait or a resampled one; :attr:`StagedSettings.first_solver`).
+default guess, a lifted rigid gait or a resampled one;
+:attr:`~biped_opt.ocp.staged.StagedSettings.first_solver`).
 Measured at f_h 0.01 m on the default meshes from the default guess (the same optimum to 1e-9
 either way): rigid run 0.2 / 0.4 / 0.8 m/s 83 / 59 / 86 iterations with fatrop first against
 134 / 163 / 168 with IPOPT first; the soft run at 0.4 m/s 97 soft iterations against 422 (its
@@ -120,15 +121,19 @@ slower per iteration, needs more iterations (rigid walk 88 against 49) and fails
 walk's stiffness-released stage (docs/performance.md), so walks start with IPOPT."""
 
 
-def _settings(max_switch_steps: int = 6, gait: Gait | str = Gait.WALK) -> ocp_staged.StagedSettings:
-    """The staged-solve settings of gait solves (this module's constants, read at call time)."""
+def _settings(
+    max_switch_steps: int = 6, gait: Gait | str = Gait.WALK, first_solver: str | None = None
+) -> ocp_staged.StagedSettings:
+    """The staged-solve settings of gait solves (this module's constants, read at call time;
+    ``first_solver``: :attr:`SolverOptions.first_solver`, None for :data:`FIRST_SOLVER`)."""
     return ocp_staged.StagedSettings(
         attempt_iterations=ADAPTIVE_ATTEMPT_ITERATIONS,
         retry_alpha_for_y=RETRY_ALPHA_FOR_Y,
         step_iterations=SWITCH_STEP_ITERATIONS,
         max_switch_steps=max_switch_steps,
         fatrop_iterations=FATROP_ATTEMPT_ITERATIONS,
-        first_solver=FIRST_SOLVER.get(gait, "ipopt"),  # a user's schedule: IPOPT first
+        # a user's own gait schedule starts with IPOPT
+        first_solver=first_solver or FIRST_SOLVER.get(gait, "ipopt"),
     )
 
 
@@ -173,7 +178,7 @@ def staged_solve(
         warm_start=warm_start,
         fix_parameters=(STIFFNESS,) if cold_soft else (),
         stages=stages,
-        settings=_settings(max_switch_steps, gp.stride.gait),
+        settings=_settings(max_switch_steps, gp.stride.gait, solver.first_solver),
     )
 
 

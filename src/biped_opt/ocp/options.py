@@ -88,6 +88,11 @@ class SolverOptions:
     stage form (:mod:`biped_opt.ocp.fatrop_solve`; it uses ``tol``, ``constr_viol_tol``,
     ``max_iter``, ``mu_init`` and ``print_level`` and ignores the IPOPT-only fields)."""
     linear_solver: Literal["mumps", "spral"] = "mumps"
+    first_solver: Literal["ipopt", "fatrop"] | None = None
+    """Solver of the first attempt of a staged solve started without a dual warm start
+    (:attr:`~biped_opt.ocp.staged.StagedSettings.first_solver`; a single :func:`solve` ignores
+    it).  None: the caller's default; gait solves start running with fatrop and walking with
+    IPOPT (:data:`biped_opt.gaits.solve.FIRST_SOLVER`)."""
     max_iter: int = 3000
     tol: float = 1e-8
     acceptable_tol: float = 1e-6
@@ -135,6 +140,7 @@ class SolverOptions:
 
     def __post_init__(self) -> None:
         _check_choice("nlp_solver", self.nlp_solver, NLP_SOLVERS)
+        _check_choice("first_solver", self.first_solver, NLP_SOLVERS)
         _check_choice("linear_solver", self.linear_solver, ("mumps", "spral"))
         _check_choice("mu_strategy", self.mu_strategy, ("monotone", "adaptive"))
         _check_choice("alpha_for_y", self.alpha_for_y, ALPHA_FOR_Y)
