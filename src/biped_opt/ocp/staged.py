@@ -121,9 +121,10 @@ def _ordered_attempts(
     if not stages or stages[-1].get("status") not in ("optimal", "acceptable"):
         return attempts
     last = stages[-1]["stage"]
+    # the attempt whose label suffix ends the last record's name; the plain IPOPT attempt
+    # (empty suffix, always in the list) when no other suffix does
     named = [k for k, (suffix, _) in enumerate(attempts) if suffix and last.endswith(suffix)]
-    plain = [k for k, (suffix, _) in enumerate(attempts) if not suffix]
-    k = (named or plain or [0])[0]
+    k = named[0] if named else next(k for k, (suffix, _) in enumerate(attempts) if not suffix)
     return [attempts[k]] + attempts[:k] + attempts[k + 1 :]
 
 
