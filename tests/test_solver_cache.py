@@ -78,6 +78,30 @@ def test_one_solver_serves_nlps_that_differ_in_numbers() -> None:
     np.testing.assert_allclose(sb.w, fresh.w, atol=1e-9)
 
 
+def test_options_only_the_callers_read_share_one_solver() -> None:
+    """first_solver and stall are read by the staged solve and the progress observer, not by
+    IPOPT: options that differ only in them reuse the solver; max_iter makes another."""
+    from biped_opt.ocp.solver import cached_solver
+    from biped_opt.ocp.stall import StallRule
+
+    clear_solver_cache()
+    nlp = _rest_to_rest(1.0, 1.0, 1.0, guess=0.7)
+    assert solve(nlp, OPTS).success
+    first = cached_solver(nlp, OPTS)
+    assert first is not None
+    for same in (
+        dataclasses.replace(OPTS, first_solver="fatrop"),
+        dataclasses.replace(OPTS, stall=StallRule()),
+    ):
+        assert cached_solver(nlp, same) is first
+        sol = solve(nlp, same)
+        assert sol.success and sol.cost == pytest.approx(optimum(1.0, 1.0, 1.0), rel=1e-8)
+    other = dataclasses.replace(OPTS, max_iter=50)
+    assert cached_solver(nlp, other) is None
+    assert solve(nlp, other).success
+    assert cached_solver(nlp, other) not in (None, first)
+
+
 def test_objective_scale_must_be_positive() -> None:
     with pytest.raises(Exception, match="objective_scale"):
         _rest_to_rest(1.0, 1.0, 0.0, guess=1.0)

@@ -179,6 +179,12 @@ class SolverOptions:
             compiler=cc,
         )
 
+    def nlpsol_key(self) -> SolverOptions:
+        """The options that shape an IPOPT nlpsol, as a cache key: :meth:`resolved`, with the
+        fields only the callers read (``first_solver``, ``stall``, ``nlp_solver``) at their
+        defaults, so options that differ only in them share one solver."""
+        return replace(self.resolved(), first_solver=None, stall=None, nlp_solver="ipopt")
+
     def ipopt(self, warm: bool) -> dict[str, Any]:
         """The ``ipopt`` sub-dictionary of the nlpsol options."""
         opts: dict[str, Any] = {

@@ -117,7 +117,7 @@ def cached_solver(
     ``nlp_hess_l``) give the NLP's sparsity."""
     key = nlp.structure_key()
     if options is not None:
-        return _CACHES.solvers.get((key, options.resolved(), warm))
+        return _CACHES.solvers.get((key, options.nlpsol_key(), warm))
     for (structure, _, w), solver in reversed(_CACHES.solvers.items()):
         if structure == key and w == warm:
             return solver
@@ -128,7 +128,7 @@ def install_solver(nlp: NLP, options: SolverOptions, warm: bool, solver: ca.Func
     """Make :func:`~biped_opt.ocp.solve` use ``solver`` (same inputs as the solvers made here:
     ``p = [c; D]``) for ``nlp``'s structure with ``options`` in this thread (e.g. a compiled
     one)."""
-    _remember(_CACHES.solvers, (nlp.structure_key(), options.resolved(), warm), solver)
+    _remember(_CACHES.solvers, (nlp.structure_key(), options.nlpsol_key(), warm), solver)
 
 
 def clear_solver_cache() -> None:
@@ -147,7 +147,7 @@ def nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
     disk cache or new; records how in :func:`solver_setup`."""
     t0 = time.perf_counter()
     structure = nlp.structure_key()
-    key = (structure, options, warm)
+    key = (structure, options.nlpsol_key(), warm)
     if options.derivatives == "elements" and nlp.elements is not None:
         return _element_nlpsol(nlp, options, warm, key, t0)
     solver = _CACHES.solvers.get(key)

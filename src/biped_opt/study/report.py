@@ -1,7 +1,8 @@
 """The Markdown report of a gait study (``REPORT.md``).
 
 :func:`write_report` sets the study's headline numbers beside the paper's
-(:mod:`biped_opt.study.headline`), lists convergence, the figures
+(:mod:`biped_opt.study.headline`), judges the paper's conclusions on the study
+(:mod:`biped_opt.study.conclusions`), lists convergence, the figures
 (:mod:`biped_opt.study.figures`) and the cases whose re-simulation drift shows that they are
 not dynamically consistent, and explains the differences by the model's assumptions.
 """
@@ -16,6 +17,7 @@ from typing import Any
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.results.verification import DRIFT_LIMIT, LOOP_GAP_LIMIT
 from biped_opt.study.analysis import usable
+from biped_opt.study.conclusions import conclusions
 from biped_opt.study.figures import FIGURES, make_figures
 from biped_opt.study.files import atomic_write_bytes
 from biped_opt.study.headline import PAPER, fmt, headline_rows, pct
@@ -151,6 +153,7 @@ def write_report(
     """
     lines = _grid_section(study)
     lines += _headline_section(study, table)
+    lines += _conclusions_section(table)
     lines += _multistart_lines(study)
     lines += _cases_section(table, records)
     lines += _figures_section(study)
@@ -241,6 +244,28 @@ def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
         lines += ["", "Saving of soft over rigid walking (best over f_h):", ""]
         lines += ["| speed [m/s] | saving |", "| --- | --- |"]
         lines += [f"| {v:g} | {pct(s)} |" for v, s in saving]
+    return lines
+
+
+def _conclusions_section(table: Table) -> Lines:
+    verdicts = conclusions(table)
+    counts = {
+        v: sum(1 for c in verdicts if c.verdict == v)
+        for v in ("reproduced", "not reproduced", "open")
+    }
+    lines = [
+        "",
+        "## The paper's conclusions",
+        "",
+        f"{counts['reproduced']} reproduced, {counts['not reproduced']} not reproduced, "
+        f"{counts['open']} open (the study lacks the cases they need), each by the rule beside it "
+        "(`biped_opt.study.conclusions`); the causes of the differences are discussed below "
+        '("Why our numbers differ from the paper\'s").',
+        "",
+        "| conclusion | paper | this study | verdict | rule |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    lines += [f"| {c.claim} | {c.paper} | {c.ours} | {c.verdict} | {c.rule} |" for c in verdicts]
     return lines
 
 

@@ -19,6 +19,7 @@ from typing import Any
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.study.analysis import summarize
 from biped_opt.study.case_files import case_path, failed_cases, finished_cases
+from biped_opt.study.conclusions import conclusions
 from biped_opt.study.files import atomic_write_bytes, read_record
 from biped_opt.study.gait_case import (
     DRIFT_LIMIT,
@@ -145,7 +146,9 @@ def run_study(
         absolute path);
         ``relaxation_violations`` and ``relaxation_repaired`` (see ``summarize``), and
         ``multistart`` (:func:`~biped_opt.study.multistart.multistart_summary`, with
-        ``this_run`` when the pass ran) when any case has been polished.
+        ``this_run`` when the pass ran) when any case has been polished; ``conclusions``, the
+        paper's conclusions judged on the table
+        (:func:`~biped_opt.study.conclusions.conclusions`, as dicts).
 
     Raises:
         ProblemDefinitionError: no cases, cases of several robots, or a folder started with
@@ -182,6 +185,7 @@ def run_study(
     study = summarize(table)
     study.update(_multistart_numbers(records, ms_run))
     study["solved_this_run"] = len(cases) - before
+    study["conclusions"] = [v.to_dict() for v in conclusions(table)]
     study.update(_case_numbers(records))
     study["grid"] = _grid(out, cases, robot_name)
     study["settings"] = _portable_settings(out, settings)
