@@ -162,13 +162,23 @@ def _coverage(rows: Sequence[Mapping[str, Any]], gait: str, speeds: Sequence[flo
     )
 
 
+_WALKS = ((Gait.WALK, Actuation.RIGID), (Gait.WALK, Actuation.SOFT))
+_RUNS = ((Gait.RUN, Actuation.RIGID), (Gait.RUN, Actuation.SOFT))
+
+
+def _lacking(
+    claim: str, paper: str, rows: Sequence[Mapping[str, Any]], needed: Sequence[tuple[str, str]]
+) -> Verdict:
+    """An open verdict for want of the (gait, actuation) curves ``needed``."""
+    return Verdict(claim, paper, "—", OPEN, _missing(rows, needed))
+
+
 def _walk_saving_trend(rows: list[dict[str, Any]]) -> Verdict:
     savings = walk_saving(rows)
     claim = "soft walking cheaper than rigid, the saving growing with speed"
     paper = "comparable at low speed, the saving more evident as speed increases"
     if not savings:
-        needed = [(Gait.WALK, Actuation.RIGID), (Gait.WALK, Actuation.SOFT)]
-        return Verdict(claim, paper, "—", OPEN, _missing(rows, needed))
+        return _lacking(claim, paper, rows, _WALKS)
     v, s = zip(*savings, strict=True)
     ours = f"saving {_pct(min(s))} to {_pct(max(s))} over {v[0]:g}-{v[-1]:g} m/s"
     short = _coverage(rows, Gait.WALK, v)
@@ -189,13 +199,7 @@ def _max_saving(rows: list[dict[str, Any]]) -> Verdict:
     claim = "maximum walking saving"
     paper = f"{100 * PAPER['max_walk_saving']:.0f} % at {PAPER['max_walk_saving_speed']:g} m/s"
     if saving is None:
-        return Verdict(
-            claim,
-            paper,
-            "—",
-            OPEN,
-            _missing(rows, [(Gait.WALK, Actuation.RIGID), (Gait.WALK, Actuation.SOFT)]),
-        )
+        return _lacking(claim, paper, rows, _WALKS)
     ours = f"{_pct(saving)} at {speed:g} m/s"
     ok = (
         abs(saving - PAPER["max_walk_saving"]) <= SAVING_TOLERANCE
@@ -224,13 +228,7 @@ def _soft_running(rows: list[dict[str, Any]]) -> Verdict:
     claim = "soft running cheaper than rigid over the whole speed range"
     paper = "considerably lower CoT over the whole range"
     if not savings:
-        return Verdict(
-            claim,
-            paper,
-            "—",
-            OPEN,
-            _missing(rows, [(Gait.RUN, Actuation.RIGID), (Gait.RUN, Actuation.SOFT)]),
-        )
+        return _lacking(claim, paper, rows, _RUNS)
     cheaper = [v for v, s in savings if s > 0]
     ours = (
         f"soft cheaper at {len(cheaper)} of {len(savings)} common speeds; saving "
@@ -248,16 +246,7 @@ def _especially_running(rows: list[dict[str, Any]]) -> Verdict:
     claim = "the saving larger in running than in walking"
     paper = "remarkable saving, especially with regard to running"
     if not walk or not run:
-        return Verdict(
-            claim,
-            paper,
-            "—",
-            OPEN,
-            _missing(
-                rows,
-                [(g, a) for g in (Gait.WALK, Gait.RUN) for a in (Actuation.RIGID, Actuation.SOFT)],
-            ),
-        )
+        return _lacking(claim, paper, rows, _WALKS + _RUNS)
     mean_walk = float(np.mean([s for _, s in walk]))
     mean_run = float(np.mean([s for _, s in run]))
     ours = f"mean saving: running {_pct(mean_run)}, walking {_pct(mean_walk)}"
@@ -324,13 +313,7 @@ def _running_feasibility(rows: list[dict[str, Any]]) -> Verdict:
         for a in (Actuation.RIGID, Actuation.SOFT)
     }
     if not tried[Actuation.RIGID] or not tried[Actuation.SOFT]:
-        return Verdict(
-            claim,
-            paper,
-            "—",
-            OPEN,
-            _missing(rows, [(Gait.RUN, Actuation.RIGID), (Gait.RUN, Actuation.SOFT)]),
-        )
+        return _lacking(claim, paper, rows, _RUNS)
     got = {a: converged_speeds(rows, Gait.RUN, a) for a in tried}
     ours = "; ".join(f"{a}: {len(got[a])} of {len(tried[a])} speeds" for a in tried)
     rigid_limited = len(got[Actuation.RIGID]) < len(tried[Actuation.RIGID])
