@@ -25,6 +25,7 @@ import numpy as np
 
 from biped_opt.errors import SolverError
 from biped_opt.ocp import progress
+from biped_opt.ocp.blas_threads import limit_blas_threads
 from biped_opt.ocp.element_set import ElementSet
 from biped_opt.ocp.fatrop_solve import clear_fatrop_solvers
 from biped_opt.ocp.nlp import NLP
@@ -144,8 +145,10 @@ def clear_solver_cache() -> None:
 
 def nlpsol(nlp: NLP, options: SolverOptions, warm: bool) -> ca.Function:
     """The nlpsol of the NLP's structure (``options`` resolved), from this thread's cache, the
-    disk cache or new; records how in :func:`solver_setup`."""
+    disk cache or new; records how in :func:`solver_setup`.  Sets the threads of casadi's
+    OpenBLAS first (:func:`~biped_opt.ocp.blas_threads.limit_blas_threads`)."""
     t0 = time.perf_counter()
+    limit_blas_threads()
     structure = nlp.structure_key()
     key = (structure, options.nlpsol_key(), warm)
     if options.derivatives == "elements" and nlp.elements is not None:
