@@ -1,4 +1,4 @@
-"""The threads of casadi's OpenBLAS: one by default, as asked by $BIPED_OPT_BLAS_THREADS, and
+"""The threads of casadi's OpenBLAS: one by default, as asked by $OPENBLAS_NUM_THREADS, and
 set on the copy of the library that IPOPT's MUMPS uses."""
 
 from __future__ import annotations
@@ -14,9 +14,10 @@ import pytest
 from biped_opt.errors import SolverError
 from biped_opt.ocp.blas_threads import BLAS_THREADS_ENV, blas_threads, limit_blas_threads
 
-pytestmark = pytest.mark.skipif(
-    blas_threads() is None, reason="this casadi has no bundled OpenBLAS"
-)
+pytestmark = [
+    pytest.mark.skipif(blas_threads() is None, reason="this casadi has no bundled OpenBLAS"),
+    pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="needs /proc"),
+]
 
 _SCRIPT = textwrap.dedent(
     """
@@ -37,10 +38,7 @@ _SCRIPT = textwrap.dedent(
 
 
 def _run(env_value: str | None) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in (BLAS_THREADS_ENV,)}
-    env.pop("OPENBLAS_NUM_THREADS", None)
-    env.pop("OMP_NUM_THREADS", None)
-    env["OPENBLAS_NUM_THREADS"] = "2"  # the library would start with two threads
+    env = {k: v for k, v in os.environ.items() if k not in (BLAS_THREADS_ENV, "OMP_NUM_THREADS")}
     if env_value is not None:
         env[BLAS_THREADS_ENV] = env_value
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -56,14 +54,14 @@ def _run(env_value: str | None) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="needs /proc")
+@pytest.mark.skipif(os.cpu_count() == 1, reason="OpenBLAS starts with one thread anyway")
 def test_a_solve_runs_with_one_blas_thread_on_the_library_mumps_uses():
     got = _run(None)
-    assert got["before"] == 2 and got["after"] == 1 and got["success"]
+    assert got["before"] > 1  # OpenBLAS's own default: a thread per core
+    assert got["after"] == 1 and got["success"]
     assert len(got["maps"]) == 1, got["maps"]  # one copy: the one MUMPS uses
 
 
-@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="needs /proc")
 def test_the_environment_variable_sets_the_count():
     got = _run("3")
     assert got["after"] == 3 and got["success"]

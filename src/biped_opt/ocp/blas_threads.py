@@ -11,9 +11,12 @@ idle machine and costs a lot on a busy one, where its threads wait for each othe
 - beside two lower-priority (nice 10) solver processes: the rigid walk's first stage
   takes 13.1 s against 1.5 s.
 
-So :func:`limit_blas_threads` sets that OpenBLAS to one thread before IPOPT solves, unless
-``$BIPED_OPT_BLAS_THREADS`` (:data:`BLAS_THREADS_ENV`) asks for another count.  A casadi whose
-OpenBLAS is not the bundled library (another build, another platform) is left alone.
+So :func:`limit_blas_threads` sets that OpenBLAS to ``$OPENBLAS_NUM_THREADS`` threads, one
+when the variable is unset, before IPOPT solves: the rule the ``biped-opt`` command and the
+study workers apply through the environment (:func:`biped_opt.cli.set_thread_defaults`), also
+for a script that imported casadi (and so loaded its OpenBLAS) before it could set the
+variable.  A casadi whose OpenBLAS is not the bundled library (another build, another
+platform) is left alone.
 """
 
 from __future__ import annotations
@@ -29,8 +32,9 @@ from biped_opt.errors import SolverError
 
 __all__ = ["BLAS_THREADS_ENV", "DEFAULT_BLAS_THREADS", "blas_threads", "limit_blas_threads"]
 
-BLAS_THREADS_ENV = "BIPED_OPT_BLAS_THREADS"
-"""Environment variable with the thread count of casadi's OpenBLAS (a positive integer)."""
+BLAS_THREADS_ENV = "OPENBLAS_NUM_THREADS"
+"""Environment variable with the thread count of casadi's OpenBLAS (a positive integer);
+OpenBLAS's own."""
 
 DEFAULT_BLAS_THREADS = 1
 """Threads of casadi's OpenBLAS when :data:`BLAS_THREADS_ENV` is unset (module docstring)."""
@@ -83,7 +87,7 @@ def blas_threads() -> int | None:
 
 
 def limit_blas_threads() -> int | None:
-    """Set casadi's OpenBLAS to ``$BIPED_OPT_BLAS_THREADS`` threads (default
+    """Set casadi's OpenBLAS to ``$OPENBLAS_NUM_THREADS`` threads (default
     :data:`DEFAULT_BLAS_THREADS`); again only when the variable changed since the last call.
 
     Returns:
