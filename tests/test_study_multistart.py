@@ -26,7 +26,12 @@ from biped_opt.study.multistart import (
     multistart_summary,
     run_multistart,
 )
-from biped_opt.study.starts import SAME_AS_COLD, SOFT_STIFFNESS_GUESSES, ColdStart
+from biped_opt.study.starts import (
+    SAME_AS_COLD,
+    SOFT_STIFFNESS_GUESSES,
+    ColdStart,
+    PrimalStart,
+)
 from biped_opt.study.sweep import CaseResult, PayloadIO, case_path, run_sweep
 
 FACTOR = {"A": 1.0, "B": 0.8, "C": 0.5}
@@ -40,6 +45,9 @@ class FakeResult:
     @property
     def status(self) -> str:
         return self.meta["status"]
+
+    def primal_only(self) -> FakeResult:
+        return FakeResult(dict(self.meta, primal=True))
 
     def save(self, folder) -> Path:
         folder = Path(folder)
@@ -83,6 +91,8 @@ class BasinSolver:
         with log.open("a") as fh:
             fh.write(json.dumps([case.id, source]) + "\n")
         basin = self.cold.get(case.id, "A") if warm is None else warm.meta["basin"]
+        if warm is not None and warm.meta.get("primal"):
+            basin = "B"  # a start without duals takes another path (fatrop first)
         cot = (1.0 + case.speed) * FACTOR[basin]
         record = {"status": "optimal", "cot": cot, "resim_drift_local": DRIFT[basin]}
         meta = dict(record, case_id=case.id, basin=basin)
@@ -608,3 +618,30 @@ def test_mesh_check_settings_reach_the_refinement(monkeypatch):
     with pytest.raises(ProblemDefinitionError, match="mesh_check refines further"):
         StudySettings(mesh_check=True, refine=False)
     assert StudySettings.from_dict({}).mesh_check is False
+
+
+RUNS = build_grid(gaits=["run"], actuations=["rigid"], speeds=[0.2, 0.3], clearances=[0.01])
+
+
+def test_running_cases_also_start_from_their_speed_neighbours_without_duals(tmp_path):
+    middle = RUNS[0]
+    starts = candidate_starts(middle, RUNS)
+    assert [o for o, _ in starts] == ["cold", "speed 0.3", "speed 0.3 primal"]
+    assert isinstance(starts[-1][1], PrimalStart) and starts[-1][1].id == RUNS[1].id
+    # Walking cases have none.
+    assert not any(isinstance(n, PrimalStart) for _, n in candidate_starts(CASES[1], CASES))
+
+    solver = BasinSolver(str(tmp_path / "calls.log"))
+    run_sweep(RUNS, solver, tmp_path, workers=1, progress=False, payload_io=FAKE_PAYLOAD)
+    run_multistart(RUNS, solver, tmp_path, rounds=1, workers=1, load_result=load_fake)
+    for case, other in ((RUNS[0], RUNS[1]), (RUNS[1], RUNS[0])):
+        rec = json.loads(case_path(tmp_path, case).read_text())
+        by_origin = {s["origin"]: s for s in rec["starts"]}
+        primal = by_origin[f"speed {other.speed:g} primal"]
+        assert primal["source"] == other.id and primal["verified"]
+        # Both end in the cheaper basin; the first case polished reaches it by its primal
+        # start, the second already by the warm start from the first's new best.
+        assert rec["cot"] == pytest.approx((1.0 + case.speed) * FACTOR["B"])
+        assert rec["warm_start_from"] == other.id
+    first = json.loads(case_path(tmp_path, RUNS[0]).read_text())
+    assert first["multistart_origin"] == "speed 0.3 primal"

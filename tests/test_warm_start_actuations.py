@@ -81,3 +81,30 @@ def test_seeds_of_another_gait_or_robot_are_refused(robot, rigid_solution):
     walk = build_gait(robot, "walk", "soft", 0.4, 0.01, MESH)
     with pytest.raises(ProblemDefinitionError, match=r"same robot \(7 coordinates, 4 actuators\)"):
         lift_across_actuations(walk, other)
+
+
+def test_a_result_without_duals_is_a_primal_start(robot, monkeypatch):
+    """``GaitResult.primal_only``: the same trajectories without duals, which ``solve`` uses as
+    a primal start (``initial_guess``), not as IPOPT's dual warm start."""
+    import biped_opt.gaits.solve as gait_solve
+
+    first = gait_solve.solve(build_gait(robot, "walk", "rigid", 0.4, 0.01, MESH), verify=False)
+    assert first.status.converged and first.solution.lam_x is not None
+    primal = first.primal_only()
+    assert primal.solution.lam_x is None and primal.solution.lam_g is None
+    assert first.solution.lam_x is not None  # the original keeps its duals
+    np.testing.assert_array_equal(primal.solution.w, first.solution.w)
+    assert primal.meta == first.meta and primal.meta is not first.meta
+
+    calls = []
+    real = gait_solve.staged_solve
+
+    def spy(problem, solver, **kwargs):
+        calls.append([k for k in ("warm_start", "initial_guess") if kwargs.get(k) is not None])
+        return real(problem, solver, **kwargs)
+
+    monkeypatch.setattr(gait_solve, "staged_solve", spy)
+    for seed in (first, primal):
+        gp = build_gait(robot, "walk", "rigid", 0.42, 0.01, MESH)
+        assert gait_solve.solve(gp, warm_start=seed, verify=False).status.converged
+    assert calls == [["warm_start"], ["initial_guess"]]

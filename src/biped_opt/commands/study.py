@@ -33,7 +33,9 @@ Outputs in DIR:
 Multi-start (--multistart [--rounds N]): after the sweep, every case is solved again from
 several starts: cold (a soft case also cold with a stiffness guess of 5 N m/rad, recorded as the
 same start when the mesh's stiffness caps clip it to the default one), warm from both
-speed neighbours and warm from the next looser and stricter clearance; each keeps its cheapest
+speed neighbours and warm from the next looser and stricter clearance, and for a running case
+the speed neighbours again without their duals (a primal start: fatrop first); each keeps its
+cheapest
 verified optimum (converged, re-simulation drift within the limit), and its record lists every
 start (origin, status, CoT, verified, gain over the chain).  Passes repeat, at most N times
 (default 2), until one improves no case.  Resumable like the sweep: on a finished folder it

@@ -199,6 +199,9 @@ def solve(
         warm_start: an earlier result (e.g. a neighbouring speed) whose trajectories seed this
             problem (resampled by phase name when the meshes differ; a result of the other
             actuation is lifted first, :func:`~biped_opt.gaits.guess.lift_across_actuations`).
+            Its duals start IPOPT too when the layouts agree; a result without duals
+            (:meth:`~biped_opt.results.GaitResult.primal_only`) is a primal start only, solved
+            like a start without a dual warm start (running: fatrop first).
         verify: re-simulate the solved gait with numeric Pinocchio and check the collocation
             defect on a finer grid (stored under ``meta["verification"]``).
 
@@ -218,7 +221,8 @@ def solve(
     stages: list[dict] = []
     if not warm_started and problem.actuation is Actuation.SOFT:
         homotopy = _rigid_seed(problem, solver)
-    if seed is not None and list(map(tuple, seed.signature)) == problem.nlp.signature():
+    duals = seed is not None and seed.lam_x is not None and seed.lam_g is not None
+    if duals and list(map(tuple, seed.signature)) == problem.nlp.signature():
         # same layout (a neighbouring speed or clearance): primal and dual warm start
         solution = staged_solve(problem, solver, warm_start=seed, stages=stages)
     else:

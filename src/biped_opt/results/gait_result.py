@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +60,12 @@ class GaitResult:
     meta: dict[str, Any]
     solution: Solution
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def primal_only(self) -> GaitResult:
+        """This result with the duals of its solution dropped: a start that gives IPOPT or
+        fatrop its trajectories but no multipliers (:func:`~biped_opt.gaits.solve.solve`)."""
+        solution = replace(self.solution, lam_x=None, lam_g=None)
+        return GaitResult(dict(self.meta), solution, dict(self.extra))
 
     @classmethod
     def from_meta(

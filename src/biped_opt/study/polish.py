@@ -24,9 +24,12 @@ from biped_opt.study.starts import (
     CHAIN,
     COLD,
     MAX_INTERRUPTIONS,
+    PRIMAL,
     SAME_AS_COLD,
     STARTED,
     STARTS_DIR,
+    PrimalStart,
+    Start,
     best_dir,
     best_tag,
     chain_cot,
@@ -65,7 +68,7 @@ class CaseTask:
     """
 
     case: Case
-    starts: list[tuple[str, Case | None]]
+    starts: list[tuple[str, Start]]
     solve_case: SolveCase
     out_dir: str
     load_result: LoadResult
@@ -110,6 +113,9 @@ def _source(task: CaseTask, neighbour: Case | None) -> tuple[str | None, Path | 
         return COLD, None
     if isinstance(neighbour, ColdStart):
         return neighbour.label, None
+    if isinstance(neighbour, PrimalStart):
+        key, folder = _source(task, neighbour.case)
+        return (None, None) if key is None else (f"{key} {PRIMAL}", folder)
     path = case_path(task.out_dir, neighbour)
     if not path.exists():
         return None, None
@@ -190,7 +196,7 @@ def _adopt(record: dict[str, Any], new: Mapping[str, Any], i: int, neighbour) ->
     out = {k: chain[k] for k in _CASE_KEYS if k in chain}
     out.update((k, v) for k, v in new.items() if k != "start_wall_time_s")
     out.update(
-        warm_start_from=neighbour.id if isinstance(neighbour, Case) else None,
+        warm_start_from=neighbour.id if isinstance(neighbour, (Case, PrimalStart)) else None,
         cold_retry=False,
         multistart_origin=record["starts"][i]["origin"],
         chain_record=chain,
@@ -250,6 +256,8 @@ def _run_start(task: CaseTask, record: dict[str, Any], origin: str, neighbour) -
     try:
         if folder is not None:
             warm = task.load_result(folder)
+            if isinstance(neighbour, PrimalStart):
+                warm = warm.primal_only()  # the payload's result without its duals
     except Exception as exc:  # noqa: BLE001 - an unreadable neighbour: record why, go on
         new, payload = {"status": f"error: warm start unreadable: {error_status(exc)}"}, None
     else:

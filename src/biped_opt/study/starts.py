@@ -7,6 +7,7 @@ import json
 import math
 import os
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ from biped_opt.study.case_files import case_path
 from biped_opt.study.files import atomic_write_bytes
 from biped_opt.study.gait_case import DRIFT_LIMIT, RESULTS_DIR, ColdStart
 from biped_opt.study.grid import Case
-from biped_opt.vocabulary import Actuation, is_converged
+from biped_opt.vocabulary import Actuation, Gait, is_converged
 
 __all__ = [
     "CHAIN",
@@ -23,9 +24,13 @@ __all__ = [
     "ColdStart",
     "DRIFT_LIMIT",
     "MAX_INTERRUPTIONS",
+    "PRIMAL",
+    "PRIMAL_START_GAITS",
+    "PrimalStart",
     "SAME_AS_COLD",
     "STARTED",
     "STARTS_DIR",
+    "Start",
     "best_dir",
     "best_tag",
     "candidate_starts",
@@ -60,6 +65,31 @@ k0: on the standard soft walk (0.4 m/s, f_h 0.01 m) k0 = 3, 10, 20 and 40 end at
 the same solve), k0 = 5 at 0.1480."""
 
 
+PRIMAL = "primal"
+PRIMAL_START_GAITS: tuple[str, ...] = (Gait.RUN,)
+"""Gaits whose speed neighbours are also tried as primal starts (:class:`PrimalStart`).  A
+running solve without duals begins with fatrop (:data:`biped_opt.gaits.solve.FIRST_SOLVER`),
+which takes another path than IPOPT's dual warm start: the rigid run at 0.4 m/s, f_h 0.01 m,
+from the 0.38 m/s gait reaches CoT 0.20915 that way and 0.21414 warm-started."""
+
+
+@dataclass(frozen=True)
+class PrimalStart:
+    """A neighbouring case's best verified result as a primal start: its trajectories without
+    its duals (:meth:`~biped_opt.results.GaitResult.primal_only`).
+
+    Attributes:
+        case: the neighbouring case.
+    """
+
+    case: Case
+
+    @property
+    def id(self) -> str:
+        """The neighbour's case id."""
+        return self.case.id
+
+
 def finite(x: Any) -> float | None:
     """``x`` as a float when it is a finite number (not a bool), else None."""
     if isinstance(x, bool) or not isinstance(x, (int, float)):
@@ -80,21 +110,23 @@ def is_verified(record: Mapping[str, Any]) -> bool:
     )
 
 
-def candidate_starts(
-    case: Case, cases: Iterable[Case]
-) -> list[tuple[str, Case | ColdStart | None]]:
-    """The starts of a case: ``[(origin, neighbour case, ColdStart or None), ...]``.
+Start = Case | ColdStart | PrimalStart | None
+
+
+def candidate_starts(case: Case, cases: Iterable[Case]) -> list[tuple[str, Start]]:
+    """The starts of a case: ``[(origin, neighbour case, ColdStart, PrimalStart or None), ...]``.
 
     Cold first (None), for a soft case the cold starts of :data:`SOFT_STIFFNESS_GUESSES`, then
     the previous and next speed [m/s] of the same (robot, gait, actuation, clearance), then the
     next looser and next stricter clearance f_h [m] of the same (robot, gait, actuation,
-    speed), each when present in ``cases``.
+    speed), each when present in ``cases``; last, for the gaits of
+    :data:`PRIMAL_START_GAITS`, the speed neighbours again as :class:`PrimalStart`.
     """
     pool = list(cases)
     same = [
         c for c in pool if (c.robot, c.gait, c.actuation) == (case.robot, case.gait, case.actuation)
     ]
-    starts: list[tuple[str, Case | ColdStart | None]] = [(COLD, None)]
+    starts: list[tuple[str, Start]] = [(COLD, None)]
     if case.actuation == Actuation.SOFT:
         for k in SOFT_STIFFNESS_GUESSES:
             label = f"{COLD} k0={k:g}"
@@ -112,6 +144,9 @@ def candidate_starts(
         for j in (i - 1, i + 1):
             if 0 <= j < len(line):
                 starts.append((f"{label} {value(line[j]):g}", line[j]))
+    if case.gait in PRIMAL_START_GAITS:
+        speed_starts = [(o, n) for o, n in starts if o.startswith("speed ")]
+        starts += [(f"{o} {PRIMAL}", PrimalStart(n)) for o, n in speed_starts]
     return starts
 
 
