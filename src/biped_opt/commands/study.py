@@ -25,9 +25,11 @@ Outputs in DIR:
   study.json         v_wr_rigid, v_wr_soft, v_rs [m/s or null], max_walk_saving [0-1],
                      max_walk_saving_speed [m/s], rigid_run_speeds, soft_run_speeds, cases,
                      converged, verified (cases the numbers use), relaxation_violations,
-                     multistart, wall_time_s, figures, ...
+                     multistart, conclusions (each of the paper's: reproduced, not
+                     reproduced or open, with the rule), wall_time_s, figures, ...
   figures/           Figs. 4-8 of the paper as PNG and PDF, each when its data exist
-  REPORT.md          our numbers beside the paper's, convergence, differences explained
+  REPORT.md          our numbers beside the paper's, the paper's conclusions judged,
+                     convergence, differences explained
   results/<case id>/ each solved gait (result.json + result.npz; `biped-opt play` reads it)
 
 Multi-start (--multistart [--rounds N]): after the sweep, every case is solved again from
