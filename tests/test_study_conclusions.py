@@ -102,7 +102,7 @@ def test_soft_cheaper_from_the_lowest_speed_is_not_the_paper_v_rs():
 def test_a_partial_study_leaves_conclusions_open_with_the_reason():
     v = _by_claim(_paper_table(walk_speeds=(0.1, 0.15, 0.2), with_soft_run=False))
     trend = v["soft walking cheaper than rigid, the saving growing with speed"]
-    assert trend.verdict == "open" and "3 of the 11 walk speeds" in trend.rule
+    assert trend.verdict == "open" and "values at 3 of the table's 11 speeds of walk" in trend.rule
     # The maximum over the speeds so far (4.75 % at 0.2 m/s) is below the paper's 38 %, and a
     # maximum over more speeds can still reach it: open, not "not reproduced".
     assert v["maximum walking saving"].verdict == "open"

@@ -133,6 +133,15 @@ def _pct(x: float) -> str:
     return f"{100.0 * x:.1f} %"
 
 
+def _range(lo: str, hi: str) -> str:
+    """``"lo to hi"``, or ``lo`` alone when both are the same text."""
+    return lo if lo == hi else f"{lo} to {hi}"
+
+
+def _speeds(n: int) -> str:
+    return f"{n} speed" if n == 1 else f"{n} speeds"
+
+
 def _slope(x: Sequence[float], y: Sequence[float]) -> float:
     """Least-squares slope of y against x."""
     return float(np.polyfit(np.asarray(x, float), np.asarray(y, float), 1)[0])
@@ -157,8 +166,8 @@ def _coverage(rows: Sequence[Mapping[str, Any]], gait: str, speeds: Sequence[flo
     if len(speeds) >= MIN_SPEEDS and 2 * len(speeds) >= len(tried):
         return None
     return (
-        f"{len(speeds)} of the {len(tried)} {gait} speeds in the table have the values; a "
-        f"trend is judged on at least {MIN_SPEEDS} and at least half of them"
+        f"values at {len(speeds)} of the table's {_speeds(len(tried))} of {gait}; a trend is "
+        f"judged on at least {MIN_SPEEDS} speeds and at least half of them"
     )
 
 
@@ -180,12 +189,12 @@ def _walk_saving_trend(rows: list[dict[str, Any]]) -> Verdict:
     if not savings:
         return _lacking(claim, paper, rows, _WALKS)
     v, s = zip(*savings, strict=True)
-    ours = f"saving {_pct(min(s))} to {_pct(max(s))} over {v[0]:g}-{v[-1]:g} m/s"
+    ours = f"saving {_range(_pct(min(s)), _pct(max(s)))} at {_range(f'{v[0]:g}', f'{v[-1]:g}')} m/s"
     short = _coverage(rows, Gait.WALK, v)
     if short:
         return Verdict(claim, paper, ours, OPEN, short)
     slope = _slope(v, s)
-    ours += f" ({len(v)} speeds); trend {100 * slope:+.0f} points per m/s"
+    ours += f" ({_speeds(len(v))}); trend {100 * slope:+.0f} points per m/s"
     ok = slope * (v[-1] - v[0]) > SAVING_RISE and s[-1] > 0
     rule = (
         f"the least-squares line of the saving against speed rises by more than "
@@ -230,9 +239,8 @@ def _soft_running(rows: list[dict[str, Any]]) -> Verdict:
     if not savings:
         return _lacking(claim, paper, rows, _RUNS)
     cheaper = [v for v, s in savings if s > 0]
-    ours = (
-        f"soft cheaper at {len(cheaper)} of {len(savings)} common speeds; saving "
-        f"{_pct(min(s for _, s in savings))} to {_pct(max(s for _, s in savings))}"
+    ours = f"soft cheaper at {len(cheaper)} of {_speeds(len(savings))} in common; saving " + _range(
+        _pct(min(s for _, s in savings)), _pct(max(s for _, s in savings))
     )
     rule = "soft below rigid at every speed where both running gaits are verified"
     short = _coverage(rows, Gait.RUN, [v for v, _ in savings])
@@ -315,7 +323,7 @@ def _running_feasibility(rows: list[dict[str, Any]]) -> Verdict:
     if not tried[Actuation.RIGID] or not tried[Actuation.SOFT]:
         return _lacking(claim, paper, rows, _RUNS)
     got = {a: converged_speeds(rows, Gait.RUN, a) for a in tried}
-    ours = "; ".join(f"{a}: {len(got[a])} of {len(tried[a])} speeds" for a in tried)
+    ours = "; ".join(f"{a}: {len(got[a])} of {_speeds(len(tried[a]))}" for a in tried)
     rigid_limited = len(got[Actuation.RIGID]) < len(tried[Actuation.RIGID])
     ok = rigid_limited and len(got[Actuation.SOFT]) > len(got[Actuation.RIGID])
     rule = "rigid fails at some speed and soft is verified at more speeds than rigid"
@@ -361,10 +369,8 @@ def _kzz_trend(rows: list[dict[str, Any]]) -> list[Verdict]:
             out.append(Verdict(claim, paper, "—", OPEN, f"{short} (soft, with K_zz)"))
             continue
         v, k = zip(*pts, strict=True)
-        ours = (
-            f"{k[0]:.3g} N/m at {v[0]:g} m/s to {k[-1]:.3g} N/m at {v[-1]:g} m/s "
-            f"({len(v)} speeds, f_h = {fh:g} m)"
-        )
+        ours = _range(f"{k[0]:.3g} N/m at {v[0]:g} m/s", f"{k[-1]:.3g} N/m at {v[-1]:g} m/s")
+        ours += f" ({_speeds(len(v))}, f_h = {fh:g} m)"
         if short:
             out.append(Verdict(claim, paper, ours, OPEN, short))
             continue
