@@ -148,6 +148,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="at most N multi-start passes (default 2; stops when a pass improves nothing)",
     )
     parser.add_argument(
+        "--case-time-limit",
+        type=_positive_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="stop the solver calls of a case (or of one multi-start start) after SECONDS of "
+        "wall time in all; the case is recorded max_time and solved again with "
+        "--retry-failed (default: no limit; not a setting of DIR, a resume may change it)",
+    )
+    parser.add_argument(
         "--sensitivity",
         action="store_true",
         help="solve the grid once per modelling variant (DIR/variants/<name>/) and write "
@@ -173,6 +182,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
     return value
 
 
@@ -272,6 +291,7 @@ def _run_options(args: argparse.Namespace) -> dict:
         "retry_failed": args.retry_failed,
         "multistart": args.multistart,
         "rounds": args.rounds,
+        "case_time_limit": args.case_time_limit,
     }
 
 

@@ -40,7 +40,7 @@ from dataclasses import dataclass, replace
 
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import GaitRequest, solve_gait
-from biped_opt.ocp import SolverOptions
+from biped_opt.ocp import SolverOptions, time_budget
 from biped_opt.results import GaitResult
 from biped_opt.results.verification import LOOP_GAP_LIMIT
 from biped_opt.vocabulary import Gait, Status, is_converged
@@ -199,6 +199,8 @@ def solve_resolved(
             if why is not None:
                 history[-1]["refine_because"] = reasons = [why]
         if not reasons or len(history) > refinement.max_rounds:
+            break
+        if time_budget.remaining() == 0.0:  # the solves of a finer mesh would not start
             break
         # the degree first (also for the mesh check), then twice the intervals
         options = refined_options(options, request.gait)

@@ -39,7 +39,7 @@ import casadi as ca
 import numpy as np
 
 from biped_opt.errors import SolverError
-from biped_opt.ocp import progress
+from biped_opt.ocp import progress, time_budget
 from biped_opt.ocp.nlp import NLP
 from biped_opt.ocp.options import SolverOptions
 from biped_opt.ocp.solution import Timings
@@ -309,15 +309,18 @@ def fatrop_solve(
 
     t0 = time.perf_counter()
     bounds = (lby, uby, lbg, ubg, np.ones(lbg.size))
+    end, started = time_budget.deadline(), time.monotonic()
     with progress.observing("fatrop", *bounds):
         log = progress.LogLines()
 
         def budget() -> float:
-            return time_limit(options, log.pace())
+            limit = time_limit(options, log.pace())
+            # the end of the time budget the call runs in, if any, comes first
+            return limit if end is None else min(limit, max(0.0, end - started))
 
         kind, value = _guarded(call, budget, int(options.print_level) > 0, log.feed)
     wall = time.perf_counter() - t0
-    limit = time_limit(options, log.pace())
+    limit = budget()
     if kind != "ok":
         timings = Timings(t_wall_total=wall, solver_setup=entry.setup_s)
         status = Status.MAX_TIME if kind in ("timeout", "silent") else Status.FAILED

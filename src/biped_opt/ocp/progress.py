@@ -91,6 +91,8 @@ class Observation:
         objective, violation: f and the largest constraint violation (unscaled) of each
             iterate seen so far, oldest first.
         stalled: the call was stopped by ``stall`` (:class:`~biped_opt.ocp.stall.StallRule`).
+        deadline: the call stops at this ``time.monotonic`` time [s] (None: no limit), the end
+            of the :mod:`~biped_opt.ocp.time_budget` it runs in; ``timed_out``: it did.
     """
 
     lbx: np.ndarray
@@ -102,6 +104,8 @@ class Observation:
     objective: list[float] = field(default_factory=list)
     violation: list[float] = field(default_factory=list)
     stalled: bool = False
+    deadline: float | None = None
+    timed_out: bool = False
 
     def measure(self, x: np.ndarray, g: np.ndarray) -> float:
         """The largest violation of the bounds on x and on the unscaled g of an iterate."""
@@ -138,10 +142,18 @@ def note(text: str) -> None:
 
 @contextlib.contextmanager
 def observing(
-    label: str, lbx, ubx, lbg, ubg, scale, stall: StallRule | None = None
+    label: str,
+    lbx,
+    ubx,
+    lbg,
+    ubg,
+    scale,
+    stall: StallRule | None = None,
+    deadline: float | None = None,
 ) -> Iterator[Observation]:
     """Around one IPOPT call: a new stage of the active printer (if any) and the call's
-    :class:`Observation` (its iterate history, and a stop when ``stall`` says it stalled).
+    :class:`Observation` (its iterate history, and a stop when ``stall`` says it stalled or
+    when the ``time.monotonic`` clock passes ``deadline``).
 
     ``lbg``/``ubg`` are the unscaled constraint bounds and ``scale`` the row scaling of the g
     the solver sees (``g_solver = scale * g``)."""
@@ -149,7 +161,7 @@ def observing(
     if printer is not None:
         printer.start(label)
     arrays = (np.asarray(a, dtype=float).reshape(-1) for a in (lbx, ubx, lbg, ubg, scale))
-    observation = Observation(*arrays, stall=stall)
+    observation = Observation(*arrays, stall=stall, deadline=deadline)
     previous = _STATE.observation
     _STATE.observation = observation
     try:
@@ -204,7 +216,7 @@ class LogLines:
 class _IterationCallback(ca.Callback):
     """nlpsol iteration callback: records (f, violation) in the running :class:`Observation`,
     forwards them to the active printer and asks IPOPT to stop (returns 1) when the
-    observation's stall rule says so."""
+    observation's stall rule says so or its deadline has passed."""
 
     def __init__(self, n_x: int, n_g: int, n_p: int) -> None:
         ca.Callback.__init__(self)
@@ -241,6 +253,9 @@ class _IterationCallback(ca.Callback):
         obs.violation.append(violation)
         if obs.stall is not None and obs.stall.stalled(obs.objective, obs.violation):
             obs.stalled = True
+            return [1]
+        if obs.deadline is not None and time.monotonic() >= obs.deadline:
+            obs.timed_out = True
             return [1]
         return [0]
 

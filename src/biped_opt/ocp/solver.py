@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from biped_opt.errors import ProblemDefinitionError, SolverError
-from biped_opt.ocp import progress
+from biped_opt.ocp import progress, time_budget
 from biped_opt.ocp.fatrop_solve import fatrop_solve
 from biped_opt.ocp.layout import Block
 from biped_opt.ocp.nlp import NLP
@@ -50,6 +50,8 @@ __all__ = [
     "solver_setup",
     "solver_state",
 ]
+
+_SPENT = "time budget spent (biped_opt.ocp.time_budget)"
 
 _nlpsol = nlpsol  # the name the engine tests use
 
@@ -261,6 +263,8 @@ def solve(
     """
     options = (options or SolverOptions()).resolved()
     x0, lam_x0, lam_g0 = _start_point(nlp, initial_guess, warm_start)
+    if time_budget.remaining() == 0.0:  # the budget this call runs in is spent: do not start
+        return _solution(nlp, x0, None, None, Status.MAX_TIME, _SPENT, 0, Timings(0.0))
     if options.nlp_solver == "fatrop":
         return _fatrop(nlp, options, x0)
     warm = lam_x0 is not None and lam_g0 is not None
@@ -278,8 +282,9 @@ def solve(
     t0 = time.perf_counter()
     label = f"{'warm' if warm else 'cold'}, {options.mu_strategy}"
     bounds = (nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg, scale)
+    end = time_budget.deadline()
     try:
-        with progress.observing(label, *bounds, stall=options.stall) as observation:
+        with progress.observing(label, *bounds, stall=options.stall, deadline=end) as observation:
             res = solver(**args)
     except RuntimeError as exc:  # evaluation error inside the solve: report, do not raise
         timings = Timings(t_wall_total=time.perf_counter() - t0, solver_setup=setup)
@@ -293,6 +298,9 @@ def solve(
     if observation.stalled and rs == "User_Requested_Stop":
         status = Status.STALLED
         rs = f"{rs} (stalled: {options.stall})"
+    elif observation.timed_out and rs == "User_Requested_Stop":
+        status = Status.MAX_TIME
+        rs = f"{rs} ({_SPENT})"
     return _solution(
         nlp,
         np.asarray(res["x"], dtype=float).reshape(-1),

@@ -27,6 +27,7 @@ from biped_opt.errors import ResultFileError
 from biped_opt.gaits.builder import build_gait
 from biped_opt.gaits.refine import MESH_CHECK_ROUNDS, Refinement, solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
+from biped_opt.ocp.time_budget import time_budget
 from biped_opt.results import GaitResult
 from biped_opt.results.verification import DRIFT_LIMIT
 from biped_opt.study.chain import CaseResult
@@ -165,12 +166,26 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
 
 @dataclass(frozen=True)
 class CaseSolver:
-    """Picklable ``solve_case(case, warm_start) -> CaseResult`` bound to study settings."""
+    """Picklable ``solve_case(case, warm_start) -> CaseResult`` bound to study settings.
+
+    Attributes:
+        settings: the study's solve settings.
+        time_limit: wall time [s] the solver calls of one case (one start of it in the
+            multi-start pass) may take in all (:func:`~biped_opt.ocp.time_budget.time_budget`);
+            a case that spends it ends ``max_time``.  None: no limit.  It is not a setting of
+            the folder: a resumed study may use another.
+    """
 
     settings: StudySettings = field(default_factory=StudySettings)
+    time_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        with time_budget(self.time_limit):  # checks the value now, not in a worker
+            pass
 
     def __call__(self, case: Case, warm_start: Any) -> CaseResult:
-        return solve_case(case, warm_start, self.settings)
+        with time_budget(self.time_limit):
+            return solve_case(case, warm_start, self.settings)
 
     def same_start(self, case: Case, start: ColdStart) -> bool:
         """Whether ``start`` is the case's default cold start once its guess is clipped to the

@@ -111,6 +111,7 @@ def run_study(
     retry_failed: bool = False,
     multistart: bool = False,
     rounds: int = 2,
+    case_time_limit: float | None = None,
 ) -> dict[str, Any]:
     """Solve (or resume) a study and write its table, numbers, figures and report.
 
@@ -133,6 +134,9 @@ def run_study(
             verified optimum (:func:`biped_opt.study.multistart.run_multistart`, on ``workers``
             local processes also when ``scheduler`` is given; resumable).
         rounds: at most this many multi-start passes (stops after one that improves nothing).
+        case_time_limit: wall time [s] the solver calls of one case (or one multi-start
+            start) may take; a case that spends it is recorded ``max_time`` (solved again with
+            ``retry_failed``).  None: no limit.  Not a setting of the folder.
 
     Returns:
         The content of ``study.json``: the numbers of :func:`biped_opt.study.analysis.summarize`
@@ -165,9 +169,10 @@ def run_study(
     before = len(finished_cases(out, cases))
     if retry_failed:
         before -= len(failed_cases(out, cases))
+    solver = CaseSolver(settings, case_time_limit)
     table: Table = run_sweep(
         cases,
-        CaseSolver(settings),
+        solver,
         out,
         workers=workers,
         scheduler=scheduler,
@@ -178,7 +183,7 @@ def run_study(
     ms_run = None
     if multistart:
         ms_run = run_multistart(
-            cases, CaseSolver(settings), out, rounds=rounds, workers=workers, progress=progress
+            cases, solver, out, rounds=rounds, workers=workers, progress=progress
         )
         table = Table.from_case_files(out, cases)
     records = _records(out, cases)
