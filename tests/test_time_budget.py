@@ -106,3 +106,13 @@ def test_the_cli_refuses_a_bad_limit(tmp_path, capsys):
         main(["study", "--out", str(tmp_path), "--case-time-limit", "0"])
     assert exc.value.code == 2
     assert "--case-time-limit: expected a positive number of seconds" in capsys.readouterr().err
+
+
+def test_solve_with_a_spent_time_limit_writes_a_max_time_result(tmp_path):
+    out = tmp_path / "gait"
+    args = ["solve", "--gait", "walk", "--actuation", "rigid", "--intervals", "10", "4"]
+    args += ["--time-limit", "0.001", "--out", str(out), "--quiet"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = main(args)
+    assert code == 1  # failed: not converged
+    assert json.loads((out / "result.json").read_text())["status"] == Status.MAX_TIME.value

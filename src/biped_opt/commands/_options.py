@@ -25,6 +25,17 @@ DEGREES = (1, 2, 3, 4, 5)
 (casadi has points up to 9, but degrees above 5 are untested and slow to solve)."""
 
 
+def positive_seconds(text: str) -> float:
+    """argparse type of a time limit: a positive finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
+    return value
+
+
 def add_discretisation_arguments(
     parser: argparse.ArgumentParser, backend: bool = True, max_iter: bool = True
 ) -> None:

@@ -53,6 +53,7 @@ from biped_opt.commands._options import (
     intervals_from_args,
     load_robot_from_args,
     model_options_from_args,
+    positive_seconds,
     robot_options,
 )
 from biped_opt.errors import ProblemDefinitionError
@@ -64,6 +65,7 @@ from biped_opt.gaits.verify import CONSISTENT_DRIFT
 from biped_opt.model.actuators import require_motor_inertia, zero_inertia_warning
 from biped_opt.model.robot import Robot
 from biped_opt.ocp.progress import ProgressPrinter, reporting
+from biped_opt.ocp.time_budget import time_budget
 from biped_opt.results import GaitResult
 from biped_opt.results.files import RESULT_JSON, check_output_folder, save_or_rescue
 from biped_opt.results.library import nearest_result
@@ -118,6 +120,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --refine: go on refining (degree 5 first, then twice the intervals) until "
         "twice the intervals at the same degree change the CoT by < 1 %% and every stiffness "
         "by < 5 %% (up to 4 rounds; tens of minutes for a soft gait)",
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=positive_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="stop the solver after SECONDS of wall time over all its calls (stages, retries, "
+        "refinement rounds); the result is then written with status max_time",
     )
     parser.add_argument(
         "--quiet", action="store_true", help="no progress lines (the summary stays)"
@@ -193,7 +203,7 @@ def _solve(
     """One solve on the given mesh (verified unless --no-verify), or with --refine the solve on
     the refined mesh; progress lines unless --quiet."""
     solver = replace(DEFAULT_SOLVER, max_iter=args.max_iter)
-    with reporting(None if args.quiet else ProgressPrinter()):
+    with reporting(None if args.quiet else ProgressPrinter()), time_budget(args.time_limit):
         if not args.refine or args.no_verify:
             problem = build_gait(
                 robot, args.gait, args.actuation, args.speed, args.clearance, options

@@ -78,6 +78,7 @@ from biped_opt.commands._options import (
     add_robot_arguments,
     intervals_from_args,
     model_options_from_args,
+    positive_seconds,
     robot_options,
 )
 from biped_opt.model.actuators import require_motor_inertia
@@ -149,7 +150,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--case-time-limit",
-        type=_positive_seconds,
+        type=positive_seconds,
         default=None,
         metavar="SECONDS",
         help="stop the solver calls of a case (or of one multi-start start) after SECONDS of "
@@ -182,16 +183,6 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not (value > 0 and value != float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
     return value
 
 
