@@ -206,7 +206,18 @@ def test_mesh_checked_refinement_doubles_the_intervals_until_two_solves_agree(mo
     assert "not checked yet" in rounds[0]["refine_because"][0]
     assert "33.33%" in rounds[1]["refine_because"][0]
     assert rounds[2]["refine_because"] == [] and rounds[2]["mesh_change"]["cot"] < 0.01
-    # the budget spent before the meshes agree: not independent, not resolved
+    assert all(r_["wall_time_s"] >= 0 and "iterations" in r_ for r_ in rounds)
+    # a spent time budget ends the refinement: no finer mesh is built
+    import time
+
+    from biped_opt.ocp.time_budget import time_budget
+
+    seen.clear()
+    with time_budget(1e-6):
+        time.sleep(1e-3)
+        r = refine.solve_resolved(None, request, options, refinement=checked)
+    assert seen == [((24, 8), 5)] and not r.meta["resolved"]
+    # the rounds budget spent before the meshes agree: not independent, not resolved
     seen.clear()
     short = Refinement(max_rounds=1, mesh_check=True)
     r = refine.solve_resolved(None, request, options, refinement=short)

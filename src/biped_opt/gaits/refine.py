@@ -36,6 +36,7 @@ below :data:`MESH_COST_TOLERANCE` and :data:`MESH_STIFFNESS_TOLERANCE`.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 
 from biped_opt.gaits.builder import GaitOptions
@@ -117,12 +118,17 @@ def _loop_gap(result: GaitResult) -> float | None:
     return None if v is None or v.loop_gap is None else float(v.loop_gap)
 
 
-def _round_record(result: GaitResult, options: GaitOptions, reasons: list[str]) -> dict:
-    """One entry of ``meta["mesh_refinement"]``."""
+def _round_record(
+    result: GaitResult, options: GaitOptions, reasons: list[str], wall: float
+) -> dict:
+    """One entry of ``meta["mesh_refinement"]`` (``wall``: the round's wall time [s], its
+    solves, retries and verification)."""
     return {
         "intervals": list(options.phase_intervals(result.meta["gait"])),
         "degree": int(options.degree),
         "status": result.status,
+        "iterations": result.meta.get("iterations"),
+        "wall_time_s": float(wall),
         "cot": result.cot,
         "stiffness": result.meta.get("stiffness"),
         "resim_drift_local": _drift(result),
@@ -178,7 +184,8 @@ def solve_resolved(
 
     Returns:
         The last result, verified, with ``meta["mesh_refinement"]``: one record per solve
-        (intervals, degree, status, cot, stiffness, drift, what triggered the next round,
+        (intervals, degree, status, iterations, wall time [s] of the round with its retries and
+        verification, cot, stiffness, drift, what triggered the next round,
         ``warm_start_failed`` when the round was solved again from the default start) and
         ``meta["resolved"]``: True when the last solve is optimal with no stiffness on a mesh
         cap, a drift within the limit and its loops closed (and, with ``mesh_check``, within
@@ -186,12 +193,13 @@ def solve_resolved(
     """
     options = _start_mesh(options or GaitOptions(), warm_start, request.gait)
     refinement = refinement or Refinement()
+    t0 = time.perf_counter()
     result = solve_gait(robot, request, options, solver, warm_start=warm_start, verify=True)
     history = []
     warm_failed = None  # status of this round's warm-started solve when it failed
     for _ in range(int(refinement.max_rounds) + 1):
         reasons = _refine_reasons(result, options, refinement)
-        history.append(_round_record(result, options, reasons))
+        history.append(_round_record(result, options, reasons, time.perf_counter() - t0))
         if warm_failed is not None:
             history[-1]["warm_start_failed"] = warm_failed
         if not reasons and result.success and refinement.mesh_check:
@@ -204,6 +212,7 @@ def solve_resolved(
             break
         # the degree first (also for the mesh check), then twice the intervals
         options = refined_options(options, request.gait)
+        t0 = time.perf_counter()
         seed = result if result.success else None  # after a failure: the default start
         result = solve_gait(robot, request, options, solver, warm_start=seed, verify=True)
         warm_failed = None
