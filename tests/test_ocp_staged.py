@@ -183,3 +183,33 @@ def test_fatrop_first_begins_a_cold_solve_and_ipopt_the_warm_steps(monkeypatch, 
     assert [s for s, _ in default] == ["", " (fatrop)", " (monotone retry)"]
     first = ocp_staged.stage_attempts(adaptive, settings, fatrop_first=True)
     assert [s for s, _ in first] == [" (fatrop)", "", " (monotone retry)"]
+
+
+@pytest.mark.parametrize("warm", [False, True])
+def test_warm_started_attempts_take_the_warm_stall_rule(monkeypatch, warm):
+    """``StagedSettings.warm_stall`` replaces the stall rule of the attempts started from a
+    dual warm start (the first stage of a warm solve, the released stage, the switching-time
+    steps); a cold first stage keeps the solver's own rule, and attempts without a rule (the
+    monotone retry, fatrop) get none."""
+    from biped_opt.ocp.stall import StallRule
+
+    own, short = StallRule(window=150), StallRule(window=7)
+    adaptive = dataclasses.replace(OPTS, mu_strategy="adaptive", stall=own)
+    nlp = _two_phase_nlp()
+    start = ocp_staged.staged_solve(nlp, adaptive) if warm else None
+    seen: list[tuple[bool, StallRule | None]] = []
+    real = ocp_staged.solve
+
+    def spy(nlp_, opts, *args, **kwargs):
+        seen.append((kwargs.get("warm_start") is not None, opts.stall))
+        return real(nlp_, opts, *args, **kwargs)
+
+    monkeypatch.setattr(ocp_staged, "solve", spy)
+    settings = ocp_staged.StagedSettings(warm_stall=short)
+    sol = ocp_staged.staged_solve(
+        nlp, adaptive, warm_start=start, fix_parameters=("target",), settings=settings
+    )
+    assert sol.success and len(seen) >= 2
+    assert seen[0] == (warm, short if warm else own)  # the first stage
+    assert all(rule == short for is_warm, rule in seen if is_warm)  # every warm call
+    assert ocp_staged.StagedSettings().warm_stall is None  # the generic default: own rule

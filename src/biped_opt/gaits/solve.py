@@ -109,6 +109,18 @@ fatrop solved the fixed-k stage from the rigid gait in 53 iterations and the rel
 switches the attempt off."""
 
 
+WARM_STALL: StallRule | None = StallRule(window=40, objective_rtol=1e-3)
+"""Stall rule of the first attempt of a stage started from a dual warm start (a neighbouring
+gait, a switching-time step), in place of :data:`DEFAULT_SOLVER`'s 150-iteration window (None:
+that one).  A warm start that converges keeps making progress and is never stopped by it; one
+that stalls reaches the next attempt (fatrop) 110 iterations sooner.  Measured at f_h 0.01 m on
+the default meshes, each gait warm-started from the solved one 0.05 m/s slower (0.02 m/s for
+the standard points), the same optima to 7 digits with both windows: soft running 0.45 ->
+0.6 m/s 356 iterations and 79 s against 1027 and 157 s (every IPOPT attempt stalls, then
+fatrop converges in 37-54); the standard soft run 0.38 -> 0.4 m/s 96 iterations and 23 s
+against 209 and 36 s; soft walking 0.45 -> 0.6 m/s, the standard soft walk, rigid walk and
+rigid run warm starts: no attempt stalls, the same iterations (156, 22, 3 and 3)."""
+
 FIRST_SOLVER: dict[Gait, str] = {Gait.WALK: "ipopt", Gait.RUN: "fatrop"}
 """Solver of the first stage of a gait solve started without a dual warm start (from the
 default guess, a lifted rigid gait or a resampled one;
@@ -134,6 +146,7 @@ def _settings(
         fatrop_iterations=FATROP_ATTEMPT_ITERATIONS,
         # a user's own gait schedule starts with IPOPT
         first_solver=first_solver or FIRST_SOLVER.get(gait, "ipopt"),
+        warm_stall=WARM_STALL,
     )
 
 

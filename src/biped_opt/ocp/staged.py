@@ -31,6 +31,7 @@ from biped_opt.ocp.nlp import NLP
 from biped_opt.ocp.options import AlphaForY, SolverOptions
 from biped_opt.ocp.solution import Solution
 from biped_opt.ocp.solver import guess_from_solution, solve
+from biped_opt.ocp.stall import StallRule
 
 __all__ = [
     "StagedSettings",
@@ -60,6 +61,9 @@ class StagedSettings:
             tries fatrop before the adaptive IPOPT attempt in its first stage (the stages after
             it begin with the attempt that solved the stage before; the warm-started
             switching-time steps begin with IPOPT, which takes the dual start fatrop does not).
+        warm_stall: the stall rule of a first attempt started from a dual warm start (a
+            neighbour's solution, a switching-time step) in place of the solver's own
+            (:attr:`SolverOptions.stall`); None: the solver's own.
     """
 
     attempt_iterations: int = 600
@@ -68,6 +72,17 @@ class StagedSettings:
     max_switch_steps: int = 6
     fatrop_iterations: int = 300
     first_solver: Literal["ipopt", "fatrop"] = "ipopt"
+    warm_stall: StallRule | None = None
+
+
+def _warm(attempts: list, settings: StagedSettings) -> list:
+    """The attempts with the warm stall rule on those that carry a stall rule."""
+    if settings.warm_stall is None:
+        return attempts
+    rule = settings.warm_stall
+    return [
+        (x, dataclass_replace(o, stall=rule) if o.stall is not None else o) for x, o in attempts
+    ]
 
 
 def stage_solver_options(
@@ -237,6 +252,8 @@ def _solve_with_fallback(
     monotone strategy with the full iteration budget; fatrop first with ``fatrop_first``); the
     options that solved the stage before go first."""
     attempts = _ordered_attempts(solver, settings, stages, fatrop_first)
+    if warm_start is not None:
+        attempts = _warm(attempts, settings)
     sol = None
     for suffix, opts in attempts:
         sol = solve(nlp, opts, initial_guess=x0, warm_start=warm_start)
@@ -258,9 +275,10 @@ class _SwitchSearch:
         self.nlp, self.durations, self.stages, self.calls = nlp, durations, stages, calls
         self.settings = settings
         if settings.first_solver == "fatrop":  # warm-started steps: IPOPT takes the duals
-            self.order = [opts for _, opts in stage_attempts(solver, settings)]
+            attempts = stage_attempts(solver, settings)
         else:
-            self.order = [opts for _, opts in _ordered_attempts(solver, settings, stages)]
+            attempts = _ordered_attempts(solver, settings, stages)
+        self.order = [opts for _, opts in _warm(attempts, settings)]
         self.bounds = [(float(lo[0]), float(hi[0])) for lo, hi in bounds]
         self.d_idx = [int(b.indices[0]) for b in durations]
 
