@@ -118,8 +118,11 @@ the default meshes, each gait warm-started from the solved one 0.05 m/s slower (
 the standard points), the same optima to 7 digits with both windows: soft running 0.45 ->
 0.6 m/s 356 iterations and 79 s against 1027 and 157 s (every IPOPT attempt stalls, then
 fatrop converges in 37-54); the standard soft run 0.38 -> 0.4 m/s 96 iterations and 23 s
-against 209 and 36 s; soft walking 0.45 -> 0.6 m/s, the standard soft walk, rigid walk and
-rigid run warm starts: no attempt stalls, the same iterations (156, 22, 3 and 3)."""
+against 209 and 36 s; the soft walk at 0.6 m/s from the default start (its stiffness-released
+stage is warm-started by the fixed-stiffness one) 435 iterations and 58 s against 836 and
+103 s; soft walking 0.45 -> 0.6 m/s, the soft walks at 0.2 and 0.4 m/s from the default start
+and the standard soft walk, rigid walk and rigid run warm starts: no attempt stalls, the same
+iterations."""
 
 FIRST_SOLVER: dict[Gait, str] = {Gait.WALK: "ipopt", Gait.RUN: "fatrop"}
 """Solver of the first stage of a gait solve started without a dual warm start (from the
