@@ -153,8 +153,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_seconds,
         default=None,
         metavar="SECONDS",
-        help="stop the solver calls of a case (or of one multi-start start) after SECONDS of "
-        "wall time in all; the case is recorded max_time and solved again with "
+        help="stop each solve of a case (its warm-started solve, the cold retry that follows "
+        "a failed one, each multi-start start) after SECONDS of wall time over all its solver "
+        "calls; a case whose last solve spent it is recorded max_time and solved again with "
         "--retry-failed (default: no limit; not a setting of DIR, a resume may change it)",
     )
     parser.add_argument(

@@ -170,10 +170,11 @@ class CaseSolver:
 
     Attributes:
         settings: the study's solve settings.
-        time_limit: wall time [s] the solver calls of one case (one start of it in the
-            multi-start pass) may take in all (:func:`~biped_opt.ocp.time_budget.time_budget`);
-            a case that spends it ends ``max_time``.  None: no limit.  It is not a setting of
-            the folder: a resumed study may use another.
+        time_limit: wall time [s] the solver calls of one call may take in all (one solve of
+            a case: the chain's warm-started one, its cold retry, a multi-start start;
+            :func:`~biped_opt.ocp.time_budget.time_budget`); a solve that spends it ends
+            ``max_time``.  None: no limit.  It is not a setting of the folder: a resumed study
+            may use another.
     """
 
     settings: StudySettings = field(default_factory=StudySettings)

@@ -134,9 +134,11 @@ def run_study(
             verified optimum (:func:`biped_opt.study.multistart.run_multistart`, on ``workers``
             local processes also when ``scheduler`` is given; resumable).
         rounds: at most this many multi-start passes (stops after one that improves nothing).
-        case_time_limit: wall time [s] the solver calls of one case (or one multi-start
-            start) may take; a case that spends it is recorded ``max_time`` (solved again with
-            ``retry_failed``).  None: no limit.  Not a setting of the folder.
+        case_time_limit: wall time [s] the solver calls of one solve of a case may take (the
+            chain's warm-started solve and the cold retry after a failed one each get it, as
+            does each multi-start start); a case whose last solve spends it is recorded
+            ``max_time`` (solved again with ``retry_failed``).  None: no limit.  Not a setting
+            of the folder.
 
     Returns:
         The content of ``study.json``: the numbers of :func:`biped_opt.study.analysis.summarize`
