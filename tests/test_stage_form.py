@@ -213,6 +213,9 @@ def test_gait_solves_start_running_with_fatrop_unless_told_otherwise() -> None:
     assert gait_solve._settings(6, "hop").first_solver == "ipopt"  # a user's own schedule
     assert gait_solve._settings(6, Gait.RUN, "ipopt").first_solver == "ipopt"
     assert gait_solve._settings(6, Gait.WALK, "fatrop").first_solver == "fatrop"
+    # warm-started attempts of gait solves stop after a shorter stall window than cold ones
+    warm = gait_solve._settings(6, Gait.WALK).warm_stall
+    assert warm == gait_solve.WARM_STALL and warm.window < gait_solve.DEFAULT_SOLVER.stall.window
 
 
 def test_the_time_limit_follows_the_pace_of_the_log() -> None:
