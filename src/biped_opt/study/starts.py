@@ -69,8 +69,10 @@ PRIMAL = "primal"
 PRIMAL_START_GAITS: tuple[str, ...] = (Gait.RUN,)
 """Gaits whose speed neighbours are also tried as primal starts (:class:`PrimalStart`).  A
 running solve without duals begins with fatrop (:data:`biped_opt.gaits.solve.FIRST_SOLVER`),
-which takes another path than IPOPT's dual warm start: the rigid run at 0.4 m/s, f_h 0.01 m,
-from the 0.38 m/s gait reaches CoT 0.20915 that way and 0.21414 warm-started."""
+which takes another path than IPOPT's dual warm start.  Rigid running at f_h 0.01 m on the
+default mesh, each speed started from the chain's gait 0.1 m/s slower: the primal start ends
+2.2-2.7 % cheaper at 0.3, 0.4, 0.5, 0.6 and 0.7 m/s (0.4 m/s: 0.20916 against 0.21414), 2.8 %
+dearer at 0.8 m/s and at the same optimum at 0.9 and 1.0 m/s; all verified (drift <= 7e-6)."""
 
 
 @dataclass(frozen=True)
