@@ -72,7 +72,9 @@ running solve without duals begins with fatrop (:data:`biped_opt.gaits.solve.FIR
 which takes another path than IPOPT's dual warm start.  Rigid running at f_h 0.01 m on the
 default mesh, each speed started from the chain's gait 0.1 m/s slower: the primal start ends
 2.2-2.7 % cheaper at 0.3, 0.4, 0.5, 0.6 and 0.7 m/s (0.4 m/s: 0.20916 against 0.21414), 2.8 %
-dearer at 0.8 m/s and at the same optimum at 0.9 and 1.0 m/s; all verified (drift <= 7e-6)."""
+dearer at 0.8 m/s and at the same optimum at 0.9 and 1.0 m/s; all verified (drift <= 7e-6).
+Soft running (0.35 -> 0.4 -> 0.5 -> 0.6 m/s): the same optima both ways, since the chain's
+IPOPT attempt stalls and fatrop then solves from the same primal values."""
 
 
 @dataclass(frozen=True)
