@@ -45,6 +45,12 @@ def pct(x: Any) -> str:
     return "—" if x is None else f"{100.0 * x:.1f} %"
 
 
+def _span(c: Curve) -> str:
+    """The speed range of a curve, ``"lo-hi"`` or one speed."""
+    lo, hi = c.speeds[0], c.speeds[-1]
+    return f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
+
+
 def _why_no_crossing(
     a: Curve, b: Curve, a_name: str, b_name: str, in_grid: frozenset[str] = frozenset()
 ) -> str:
@@ -61,8 +67,8 @@ def _why_no_crossing(
     lo, hi = max(a.speeds[0], b.speeds[0]), min(a.speeds[-1], b.speeds[-1])
     if not lo < hi:
         return (
-            f"{a_name} ({a.speeds[0]:g}-{a.speeds[-1]:g} m/s) and {b_name} "
-            f"({b.speeds[0]:g}-{b.speeds[-1]:g} m/s) converged on no common speed range"
+            f"{a_name} ({_span(a)} m/s) and {b_name} ({_span(b)} m/s) converged on no common "
+            "speed range"
         )
     v = np.union1d(a.speeds, b.speeds)
     v = v[(v >= lo) & (v <= hi)]
