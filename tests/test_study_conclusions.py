@@ -61,6 +61,12 @@ def test_a_paper_like_study_reproduces_every_conclusion():
     assert {v.verdict for v in verdicts} == {"reproduced"}, [
         (v.claim, v.ours) for v in verdicts if v.verdict != "reproduced"
     ]
+    from biped_opt.study.analysis import soft_saving
+
+    # soft running is 0.7 x rigid at every speed where rigid running converged (from 0.3 m/s)
+    run = soft_saving(_paper_table(), "run")
+    assert [v for v, _ in run] == pytest.approx([0.3 + 0.05 * i for i in range(15)])
+    assert all(s == pytest.approx(0.3, abs=1e-12) for _, s in run)
     got = {v.claim: v.ours for v in verdicts}
     assert got["maximum walking saving"] == "38.0 % at 0.55 m/s"
     assert got["walk-to-run speed v_wr, rigid"] == "0.440 m/s"  # linear crossing of 0.4405

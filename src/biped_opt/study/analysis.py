@@ -14,8 +14,8 @@ between their samples.
   below another (linear interpolation of the crossing of their difference); used for
 - :func:`walk_to_run_speed` (v_wr, rigid and soft) and :func:`rigid_to_soft_speed` (v_RS, the
   first speed at which soft becomes cheaper; the last crossing as a second rule).
-- :func:`walk_saving`, :func:`max_walk_saving`: saving of soft over rigid walking,
-  1 - CoT_soft / CoT_rigid.
+- :func:`soft_saving` (one gait), :func:`walk_saving`, :func:`max_walk_saving`: saving of
+  soft over rigid actuation, 1 - CoT_soft / CoT_rigid.
 - :func:`converged_speeds`: the speeds at which a (gait, actuation) has a converged case.
 - :func:`relaxation_violations`: the cases that break the relaxation property of the clearance
   (a stricter f_h cannot be cheaper), and :func:`repair_relaxation`, the table with none.
@@ -224,21 +224,28 @@ def soft_cheaper_at_lowest_speed(table: TableLike, robot: str | None = None) -> 
     return None if v is None else bool(soft < rigid)
 
 
-def walk_saving(table: TableLike, robot: str | None = None) -> list[tuple[float, float]]:
-    """Saving of soft over rigid walking, 1 - CoT_soft / CoT_rigid, at each common speed.
+def soft_saving(table: TableLike, gait: str, robot: str | None = None) -> list[tuple[float, float]]:
+    """Saving of soft over rigid actuation in one gait, 1 - CoT_soft / CoT_rigid, at each
+    common speed.
 
     Best CoT over clearance for each; speeds where both converged.  Returns
     ``[(speed [m/s], saving [-]), ...]`` by increasing speed.
     """
     curves = best_cot(table, robot)
-    rigid = curves.get((Gait.WALK, Actuation.RIGID), Curve("rigid walk"))
-    soft = curves.get((Gait.WALK, Actuation.SOFT), Curve("soft walk"))
+    rigid = curves.get((gait, Actuation.RIGID), Curve(f"rigid {gait}"))
+    soft = curves.get((gait, Actuation.SOFT), Curve(f"soft {gait}"))
     r = dict(zip(rigid.speeds, rigid.cot, strict=True))
     out = []
     for v, c_soft in zip(soft.speeds, soft.cot, strict=True):
         if v in r and r[v] != 0.0:
             out.append((v, 1.0 - c_soft / r[v]))
     return out
+
+
+def walk_saving(table: TableLike, robot: str | None = None) -> list[tuple[float, float]]:
+    """:func:`soft_saving` of walking: the saving of soft over rigid walking at each common
+    speed, ``[(speed [m/s], saving [-]), ...]``."""
+    return soft_saving(table, Gait.WALK, robot)
 
 
 def max_walk_saving(

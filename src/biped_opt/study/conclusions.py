@@ -45,13 +45,13 @@ import numpy as np
 
 from biped_opt.study.analysis import (
     TableLike,
-    best_cot,
     converged_speeds,
     lowest_common_speed,
     max_walk_saving,
     repair_relaxation,
     rigid_to_soft_speed,
     soft_cheaper_at_lowest_speed,
+    soft_saving,
     usable,
     walk_saving,
     walk_to_run_speed,
@@ -222,18 +222,8 @@ def _max_saving(rows: list[dict[str, Any]]) -> Verdict:
     return Verdict(claim, paper, ours, _judge(ok), rule)
 
 
-def _run_savings(rows: list[dict[str, Any]]) -> list[tuple[float, float]]:
-    curves = best_cot(rows)
-    rigid = curves.get((Gait.RUN, Actuation.RIGID))
-    soft = curves.get((Gait.RUN, Actuation.SOFT))
-    if rigid is None or soft is None:
-        return []
-    r = dict(zip(rigid.speeds, rigid.cot, strict=True))
-    return [(v, 1.0 - c / r[v]) for v, c in zip(soft.speeds, soft.cot, strict=True) if v in r]
-
-
 def _soft_running(rows: list[dict[str, Any]]) -> Verdict:
-    savings = _run_savings(rows)
+    savings = soft_saving(rows, Gait.RUN)
     claim = "soft running cheaper than rigid over the whole speed range"
     paper = "considerably lower CoT over the whole range"
     if not savings:
@@ -250,7 +240,7 @@ def _soft_running(rows: list[dict[str, Any]]) -> Verdict:
 
 
 def _especially_running(rows: list[dict[str, Any]]) -> Verdict:
-    walk, run = walk_saving(rows), _run_savings(rows)
+    walk, run = walk_saving(rows), soft_saving(rows, Gait.RUN)
     claim = "the saving larger in running than in walking"
     paper = "remarkable saving, especially with regard to running"
     if not walk or not run:
