@@ -20,7 +20,7 @@ from collections.abc import Iterator
 
 from biped_opt.errors import SolverError
 
-__all__ = ["deadline", "remaining", "time_budget"]
+__all__ = ["check_seconds", "deadline", "remaining", "time_budget"]
 
 
 class _State(threading.local):
@@ -31,13 +31,11 @@ class _State(threading.local):
 _STATE = _State()
 
 
-@contextlib.contextmanager
-def time_budget(seconds: float | None) -> Iterator[None]:
-    """Limit the solver calls of this thread inside the block to ``seconds`` of wall time in
-    all (None: no limit of its own; an enclosing budget still holds).
+def check_seconds(seconds: float | None) -> None:
+    """Refuse a budget that is not a positive finite number of seconds [s] or None.
 
     Raises:
-        SolverError: ``seconds`` is not a positive finite number or None.
+        SolverError: naming the value and what is valid.
     """
     if seconds is not None and not (
         isinstance(seconds, (int, float))
@@ -48,6 +46,17 @@ def time_budget(seconds: float | None) -> Iterator[None]:
         raise SolverError(
             f"a time budget must be a positive number of seconds or None, got {seconds!r}"
         )
+
+
+@contextlib.contextmanager
+def time_budget(seconds: float | None) -> Iterator[None]:
+    """Limit the solver calls of this thread inside the block to ``seconds`` of wall time in
+    all (None: no limit of its own; an enclosing budget still holds).
+
+    Raises:
+        SolverError: ``seconds`` is not a positive finite number or None.
+    """
+    check_seconds(seconds)
     previous = _STATE.deadline
     if seconds is not None:
         end = time.monotonic() + float(seconds)

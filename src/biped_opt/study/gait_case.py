@@ -27,7 +27,7 @@ from biped_opt.errors import ResultFileError
 from biped_opt.gaits.builder import build_gait
 from biped_opt.gaits.refine import MESH_CHECK_ROUNDS, Refinement, solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
-from biped_opt.ocp.time_budget import time_budget
+from biped_opt.ocp.time_budget import check_seconds, time_budget
 from biped_opt.results import GaitResult
 from biped_opt.results.verification import DRIFT_LIMIT
 from biped_opt.study.chain import CaseResult
@@ -181,8 +181,7 @@ class CaseSolver:
     time_limit: float | None = None
 
     def __post_init__(self) -> None:
-        with time_budget(self.time_limit):  # checks the value now, not in a worker
-            pass
+        check_seconds(self.time_limit)  # now, not in a worker
 
     def __call__(self, case: Case, warm_start: Any) -> CaseResult:
         with time_budget(self.time_limit):
