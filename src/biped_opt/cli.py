@@ -24,7 +24,7 @@ from collections.abc import MutableMapping, Sequence
 from biped_opt import __version__
 from biped_opt.errors import BipedOptError
 
-COMMANDS = ("describe", "solve", "play", "study", "bench")
+COMMANDS = ("describe", "solve", "play", "study", "merge", "bench")
 """The commands, each a module ``biped_opt.commands.<name>``."""
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")

@@ -269,7 +269,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
-    _print_numbers(study)
+    print_numbers(study)
     print(f"report: {Path(args.out) / study['report']}")
     return 0
 
@@ -314,7 +314,7 @@ def _run_sensitivity(args: argparse.Namespace, cases: list[Case], settings: Stud
     return 0
 
 
-def _print_numbers(study: dict) -> None:
+def print_numbers(study: dict) -> None:
     """The headline numbers of ``study.json`` beside the paper's."""
     saving = study["max_walk_saving"]
     print(f"converged {study['converged']} of {study['cases']} cases")

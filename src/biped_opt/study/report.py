@@ -172,7 +172,8 @@ def _grid_section(study: Mapping[str, Any]) -> Lines:
     return [
         f"# Gait study: {grid.get('robot', '?')}",
         "",
-        f"Written by `biped-opt study` on {time.strftime('%Y-%m-%d %H:%M:%S')}.",
+        f"Written by `biped-opt {'merge' if study.get('merge') else 'study'}` on "
+        f"{time.strftime('%Y-%m-%d %H:%M:%S')}.",
         "",
         "## Grid and settings",
         "",
@@ -185,8 +186,35 @@ def _grid_section(study: Mapping[str, Any]) -> Lines:
         f"- mesh: {_mesh_policy(settings)}",
         f"- wall time of this run: {fmt(study.get('wall_time_s'), 4, ' s')} "
         f"({study.get('solved_this_run', '?')} cases solved in it); sum of the case wall times "
-        f"over all runs: {fmt(study.get('case_wall_time_sum_s'), 4, ' s')}",
+        f"over all runs: {fmt(study.get('case_wall_time_sum_s'), 4, ' s')}"
+        + _untimed(study.get("cases_without_wall_time")),
+        *_merge_lines(study.get("merge")),
     ]
+
+
+def _untimed(count: Any) -> str:
+    return f" ({count} cases without a recorded wall time)" if count else ""
+
+
+def _merge_lines(merge: Mapping[str, Any] | None) -> Lines:
+    """The sources of a merged folder (``biped-opt merge``), as items of the grid section."""
+    if not merge:
+        return []
+    lines = ["- merged by `biped-opt merge` from:"]
+    for s in merge.get("sources", []):
+        what = (
+            "a study folder (records and gaits)"
+            if s.get("kind") == "folder"
+            else "a results table (its rows; no gaits, so no warm starts or snapshots from them)"
+        )
+        lines.append(f"  - `{s.get('path')}`: {s.get('cases')} cases, {what}")
+    dups = merge.get("duplicates") or []
+    if dups:
+        lines.append(
+            f"  - {len(dups)} cases in several sources keep the record that counts with the "
+            "lowest CoT (merge.json lists the others)"
+        )
+    return lines
 
 
 def _mesh_policy(settings: Mapping[str, Any]) -> str:

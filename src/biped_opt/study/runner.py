@@ -145,7 +145,8 @@ def run_study(
         (``v_wr_rigid``, ``v_wr_soft``, ``v_rs`` [m/s] or None, ``max_walk_saving`` [-],
         ``max_walk_saving_speed`` [m/s], ``rigid_run_speeds``, ``soft_run_speeds`` [m/s],
         ``cases``, ``converged``), ``wall_time_s`` (this run) [s], ``case_wall_time_sum_s`` (sum
-        of the cases' solve wall times, over all runs) [s], ``solved_this_run``,
+        of the cases' solve wall times, over all runs) [s], ``cases_without_wall_time``,
+        ``solved_this_run``,
         ``inconsistent_cases`` (converged but ``resim_drift_local`` > :data:`DRIFT_LIMIT`),
         ``figures`` (produced files or the reason each was skipped), ``grid`` and ``settings``
         (a robot or SRDF file path as a path relative to ``out_dir``: the file holds no
@@ -164,7 +165,7 @@ def run_study(
     t0 = time.perf_counter()
     settings = settings or StudySettings()
     cases = list(dict.fromkeys(cases))
-    robot_name = _one_robot(cases)
+    _one_robot(cases)  # refuse no cases or several robots before solving
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _check_settings_file(out, settings)
@@ -188,12 +189,34 @@ def run_study(
             cases, solver, out, rounds=rounds, workers=workers, progress=progress
         )
         table = Table.from_case_files(out, cases)
+    extra = {"solved_this_run": len(cases) - before}
+    return write_outputs(out, cases, settings, table, t0, multistart_run=ms_run, extra=extra)
+
+
+def write_outputs(
+    out: Path,
+    cases: Sequence[Case],
+    settings: StudySettings,
+    table: Table,
+    t0: float,
+    multistart_run: Mapping[str, Any] | None = None,
+    extra: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Write ``study.json``, ``figures/`` and ``REPORT.md`` of a folder whose case records
+    are all on disk (``table`` is their table, already written as ``summary.csv``).
+
+    ``t0`` is the ``time.perf_counter()`` at which the run began (for ``wall_time_s``);
+    ``multistart_run`` the numbers of this run's multi-start pass (None: it did not run);
+    ``extra`` further ``study.json`` entries (e.g. ``solved_this_run``).  Returns the content of
+    ``study.json`` (see :func:`run_study`).
+    """
     records = _records(out, cases)
     study = summarize(table)
-    study.update(_multistart_numbers(records, ms_run))
-    study["solved_this_run"] = len(cases) - before
+    study.update(_multistart_numbers(records, multistart_run))
+    study.update(extra or {})
     study["conclusions"] = [v.to_dict() for v in conclusions(table)]
     study.update(_case_numbers(records))
+    robot_name = _one_robot(cases)
     study["grid"] = _grid(out, cases, robot_name)
     study["settings"] = _portable_settings(out, settings)
     study["figures"] = _figures(out, table, records, robot_name, settings)
@@ -215,10 +238,14 @@ def _one_robot(cases: Sequence[Case]) -> str:
 
 
 def _case_numbers(records: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
-    """Wall time summed over the cases, and the converged cases that fail or lack the check."""
+    """Wall time summed over the cases (and the number of cases without one, e.g. imported
+    from a table by a merge), and the converged cases that fail or lack the check."""
     converged = {cid: r for cid, r in records.items() if is_converged(r.get("status"))}
     return {
         "case_wall_time_sum_s": sum(_finite(r.get("wall_time_s")) or 0.0 for r in records.values()),
+        "cases_without_wall_time": sum(
+            _finite(r.get("wall_time_s")) is None for r in records.values()
+        ),
         "inconsistent_cases": sorted(
             cid
             for cid, r in converged.items()

@@ -1,0 +1,190 @@
+"""Merging studies solved in pieces (`biped_opt.study.merge`, `biped-opt merge`).
+
+The sources are study folders written here record by record (as the sweep writes them), so
+no gait is solved; the merged folder's table, numbers and report come from the real study
+code.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from biped_opt.cli import main
+from biped_opt.errors import ProblemDefinitionError, ResultFileError
+from biped_opt.study import Case, StudySettings, Table
+from biped_opt.study.case_files import case_path, write_record
+from biped_opt.study.merge import MERGE_FILE, merge_studies
+from biped_opt.study.sweep import CaseResult, run_sweep
+
+SETTINGS = StudySettings(intervals=(6, 2), degree=3)
+
+
+def _record(case: Case, cot: float, status: str = "optimal", drift: float = 1e-6, **extra):
+    soft = case.actuation.value == "soft"
+    record = {
+        **case.to_dict(),
+        "case_id": case.id,
+        "status": status,
+        "cot": cot,
+        "mechanical_cot": 2 * cot,
+        "stiffness": {"left_hip": 10.0 * cot, "left_knee": 5.0} if soft else None,
+        "kzz": {"mean": 900.0, "min": 800.0, "max": 1000.0} if soft else None,
+        "iterations": 30,
+        "solve_time_s": 1.5,
+        "wall_time_s": 2.0,
+        "resim_drift_local": drift,
+        "loop_gap": 1e-12,
+        "payload_file": None,
+    }
+    record.update(extra)
+    return record
+
+
+def _folder(path: Path, records: list[dict], settings: StudySettings = SETTINGS) -> Path:
+    (path / "cases").mkdir(parents=True)
+    (path / "settings.json").write_text(json.dumps(settings.to_dict()), encoding="utf-8")
+    for record in records:
+        write_record(case_path(path, Case.from_dict(record)), record)
+    return path
+
+
+def _case(gait: str, actuation: str, speed: float) -> Case:
+    return Case(gait, actuation, speed, 0.01)
+
+
+def test_two_folders_merge_into_a_study_that_resumes(tmp_path):
+    walk_rigid = [_case("walk", "rigid", v) for v in (0.3, 0.4)]
+    walk_soft = [_case("walk", "soft", v) for v in (0.3, 0.4)]
+    a = _folder(tmp_path / "a", [_record(c, 0.2 + c.speed) for c in walk_rigid])
+    b = _folder(tmp_path / "b", [_record(c, 0.1 + c.speed) for c in walk_soft])
+    # b's 0.4 m/s case has its gait: a result folder and the sweep's pointer file
+    payload = b / "cases" / f"{walk_soft[1].id}.payload.json"
+    payload.write_text(json.dumps({"result_dir": f"results/{walk_soft[1].id}"}), encoding="utf-8")
+    (b / "results" / walk_soft[1].id).mkdir(parents=True)
+    (b / "results" / walk_soft[1].id / "result.json").write_text("{}", encoding="utf-8")
+    record = json.loads(case_path(b, walk_soft[1]).read_text())
+    record["payload_file"] = payload.name
+    case_path(b, walk_soft[1]).write_text(json.dumps(record))
+
+    out = tmp_path / "merged"
+    study = merge_studies(out, [a, b])
+
+    assert study["cases"] == 4 and study["converged"] == 4
+    assert study["solved_this_run"] == 0
+    assert [s["cases"] for s in study["merge"]["sources"]] == [2, 2]
+    assert study["merge"]["sources"][0]["path"] == "../a"  # relative to the merged folder
+    saving = dict(study["walk_saving"])
+    assert saving[0.3] == pytest.approx(1 - 0.4 / 0.5)
+    table = Table.from_csv(out / "summary.csv")
+    assert sorted(r["case_id"] for r in table.rows) == sorted(c.id for c in walk_rigid + walk_soft)
+    assert (out / "results" / walk_soft[1].id / "result.json").is_file()
+    assert (out / "cases" / payload.name).is_file()
+    merged = json.loads(case_path(out, walk_soft[1]).read_text())
+    assert merged["merged_from"] == "../b" and merged["payload_file"] == payload.name
+    report = (out / "REPORT.md").read_text()
+    assert "merged by `biped-opt merge` from" in report and "`../b`: 2 cases" in report
+    assert '"/' not in (out / "study.json").read_text()  # no absolute path
+
+    calls = []
+
+    def solve(case, warm):
+        calls.append(case.id)
+        return CaseResult({"status": "optimal", "cot": 1.0})
+
+    extra = _case("walk", "rigid", 0.5)
+    run_sweep([*walk_rigid, *walk_soft, extra], solve, out, workers=1, progress=False)
+    assert calls == [extra.id]  # the merged cases are finished: only the new one is solved
+
+
+def test_a_case_in_several_sources_keeps_the_verified_cheapest(tmp_path):
+    case = _case("walk", "rigid", 0.4)
+    a = _folder(tmp_path / "a", [_record(case, 0.30)])
+    b = _folder(tmp_path / "b", [_record(case, 0.20, drift=0.5)])  # fails the re-simulation
+    c = _folder(tmp_path / "c", [_record(case, 0.25)])
+    d = _folder(tmp_path / "d", [_record(case, 0.10, status="max_time")])
+
+    study = merge_studies(tmp_path / "m", [a, b, c, d])
+
+    (dup,) = study["merge"]["duplicates"]
+    assert dup["case_id"] == case.id and dup["kept"] == "../c"
+    assert [r["cot"] for r in dup["records"]] == [0.30, 0.20, 0.25, 0.10]
+    row = Table.from_csv(tmp_path / "m" / "summary.csv").rows[0]
+    assert row["cot"] == 0.25
+    assert json.loads((tmp_path / "m" / MERGE_FILE).read_text()) == study["merge"]
+
+
+def test_unusable_duplicates_keep_the_first(tmp_path):
+    case = _case("run", "soft", 0.2)
+    a = _folder(tmp_path / "a", [_record(case, 0.5, status="max_time")])
+    b = _folder(tmp_path / "b", [_record(case, 0.1, status="infeasible")])
+    merge_studies(tmp_path / "m", [a, b])
+    assert Table.from_csv(tmp_path / "m" / "summary.csv").rows[0]["status"] == "max_time"
+
+
+def test_a_results_table_merges_its_rows(tmp_path):
+    cases = [_case("walk", "soft", 0.3), _case("walk", "rigid", 0.3)]
+    a = _folder(tmp_path / "a", [_record(c, 0.2) for c in cases])
+    merge_studies(tmp_path / "m1", [a])
+    published = tmp_path / "published"  # a report folder: table and numbers, no records
+    published.mkdir()
+    for name in ("summary.csv", "study.json"):
+        shutil.copy(tmp_path / "m1" / name, published / name)
+    extra = _folder(tmp_path / "b", [_record(_case("walk", "rigid", 0.4), 0.7)])
+
+    study = merge_studies(tmp_path / "m2", [published / "summary.csv", extra])
+
+    assert study["cases"] == 3
+    assert [s["kind"] for s in study["merge"]["sources"]] == ["table", "folder"]
+    assert study["cases_without_wall_time"] == 2
+    before = {r["case_id"]: r for r in Table.from_csv(tmp_path / "m1" / "summary.csv").rows}
+    after = {r["case_id"]: r for r in Table.from_csv(tmp_path / "m2" / "summary.csv").rows}
+    for case_id, row in before.items():
+        assert after[case_id] == row  # the row is carried over exactly
+    soft = json.loads(case_path(tmp_path / "m2", cases[0]).read_text())
+    assert soft["imported_from"] == "../published/summary.csv"
+    assert soft["stiffness"] == {"left_hip": pytest.approx(2.0), "left_knee": 5.0}
+    assert soft["payload_file"] is None
+    assert "a results table (its rows; no gaits" in (tmp_path / "m2" / "REPORT.md").read_text()
+
+
+def test_sources_with_other_settings_are_refused(tmp_path):
+    a = _folder(tmp_path / "a", [_record(_case("walk", "rigid", 0.3), 0.2)])
+    other = StudySettings(intervals=(6, 2), degree=5)
+    b = _folder(tmp_path / "b", [_record(_case("walk", "rigid", 0.4), 0.2)], other)
+    with pytest.raises(ProblemDefinitionError, match=r"other settings.*'degree': \(3, 5\)"):
+        merge_studies(tmp_path / "m", [a, b])
+    assert not (tmp_path / "m").exists()  # nothing written
+
+
+def test_bad_sources_and_outputs_get_clear_errors(tmp_path):
+    a = _folder(tmp_path / "a", [_record(_case("walk", "rigid", 0.3), 0.2)])
+    with pytest.raises(ProblemDefinitionError, match="at least one source"):
+        merge_studies(tmp_path / "m", [])
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x").write_text("")
+    with pytest.raises(ProblemDefinitionError, match="not an empty folder"):
+        merge_studies(tmp_path / "full", [a])
+    with pytest.raises(ResultFileError, match="neither a study folder"):
+        merge_studies(tmp_path / "m", [tmp_path / "nothing"])
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    (lone / "summary.csv").write_text((a / "settings.json").read_text())
+    with pytest.raises(ResultFileError, match="no study.json beside it"):
+        merge_studies(tmp_path / "m", [lone])
+    (a / "settings.json").unlink()
+    with pytest.raises(ResultFileError, match="no settings.json"):
+        merge_studies(tmp_path / "m", [a])
+
+
+def test_merge_command(tmp_path, capsys):
+    a = _folder(tmp_path / "a", [_record(_case("walk", "rigid", 0.3), 0.2)])
+    b = _folder(tmp_path / "b", [_record(_case("run", "rigid", 0.3), 0.4)])
+    assert main(["merge", "--out", str(tmp_path / "m"), str(a), str(b)]) == 0
+    out = capsys.readouterr().out
+    assert "merged 2 cases from 2 sources" in out and "report:" in out
+    assert main(["merge", "--out", str(tmp_path / "m"), str(a)]) == 2  # not empty
+    assert "not an empty folder" in capsys.readouterr().err
