@@ -87,7 +87,12 @@ def test_two_folders_merge_into_a_study_that_resumes(tmp_path):
     assert merged["merged_from"] == "../b" and merged["payload_file"] == payload.name
     report = (out / "REPORT.md").read_text()
     assert "merged by `biped-opt merge` from" in report and "`../b`: 2 cases" in report
-    assert '"/' not in (out / "study.json").read_text()  # no absolute path
+    assert str(tmp_path) not in (out / "study.json").read_text()  # no absolute path
+    figures = study["figures"]
+    assert "files" in figures["fig5_cot_walk"]
+    # b's one gait is a stub: the snapshot figure picks it (the only case with a gait) and
+    # fails to read it; the reason names the case relative to the folder
+    assert "results/walk-soft-v0.400-f0.010" in figures["fig4_snapshots"]["skipped"]
 
     calls = []
 

@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from biped_opt.study.analysis import usable
-from biped_opt.study.gait_case import load_case_result
+from biped_opt.study.gait_case import load_case_result, result_dir
 from biped_opt.study.table import Table
 from biped_opt.viz.figures import (
     plot_best_cot,
@@ -67,14 +67,26 @@ def _pick_clearance(rows: Sequence[Mapping[str, Any]]) -> float | None:
     return min(set(values), key=lambda v: (-values.count(v), v))
 
 
+def _with_gait(out: Path, rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The rows whose gait is saved in the folder (a merged table row may have none)."""
+    return [r for r in rows if result_dir(out, r["case_id"]).is_dir()]
+
+
+def _without_gait_note(out: Path, rows: Sequence[Mapping[str, Any]]) -> str | None:
+    missing = len(rows) - len(_with_gait(out, rows))
+    if not missing:
+        return None
+    return f"chosen among the cases with a saved gait ({missing} converged cases have none here)"
+
+
 def _fig4(out, rows, robot):
     best = {}
     for gait in (Gait.WALK, Gait.RUN):
-        cand = _converged(rows, gait=gait)
+        cand = _with_gait(out, _converged(rows, gait=gait))
         if cand:
             best[gait] = min(cand, key=lambda r: (r["cot"], r["speed"]))
     if not best:
-        return None, "no converged walking or running case"
+        return None, "no converged walking or running case with a saved gait"
     fig, axes = _figure(len(best), 1, (9.0, 3.0 * len(best)))
     for ax, (gait, row) in zip(axes[:, 0], best.items(), strict=True):
         result = load_case_result(out, row["case_id"])
@@ -84,9 +96,11 @@ def _fig4(out, rows, robot):
             f"({'a' if gait is Gait.WALK else 'b'}) best {gait}: {row['actuation']}, "
             f"v = {row['speed']:g} m/s, f_h = {row['clearance']:g} m, CoT = {row['cot']:.3f}"
         )
-    note = (
-        None if len(best) == 2 else f"only {next(iter(best))}: the other gait has no converged case"
-    )
+    notes = [
+        None if len(best) == 2 else f"only {next(iter(best))}: the other gait has no usable case",
+        _without_gait_note(out, _converged(rows)),
+    ]
+    note = "; ".join(n for n in notes if n) or None
     return save_figure(fig, out / "figures" / "fig4_snapshots"), note
 
 
@@ -151,18 +165,22 @@ def _fig8(out, rows, robot):
     fig, axes = _figure(1, len(trajectories), (2.6 * len(trajectories) + 0.5, 3.4))
     plot_stance_leg_poses(robot, trajectories, foot, axes=list(axes[0]), n=6)
     fig.suptitle(f"stance leg ({foot}) in single support, {act} walk, $f_h$ = {fh:g} m")
-    note = None if len(trajectories) > 1 else "a single walking speed converged"
+    notes = [
+        None if len(trajectories) > 1 else "a single walking speed converged",
+        _without_gait_note(out, _converged(rows, gait=Gait.WALK, actuation=act)),
+    ]
+    note = "; ".join(n for n in notes if n) or None
     return save_figure(fig, out / "figures" / "fig8_stance_leg"), note
 
 
 def _fig8_data(out, rows):
     """(trajectories, foot, actuation, f_h) of up to four walking speeds, or why there are none."""
     acts = (Actuation.SOFT, Actuation.RIGID)
-    by_act = {a: _converged(rows, gait=Gait.WALK, actuation=a) for a in acts}
+    by_act = {a: _with_gait(out, _converged(rows, gait=Gait.WALK, actuation=a)) for a in acts}
     act = max(acts, key=lambda a: len({r["speed"] for r in by_act[a]}))
     cand = by_act[act]
     if not cand:
-        return "no converged walking case"
+        return "no converged walking case with a saved gait"
     fh = _pick_clearance(cand)
     chosen = sorted((r for r in cand if abs(r["clearance"] - fh) < 1e-9), key=lambda r: r["speed"])
     if len(chosen) > 4:
@@ -225,7 +243,8 @@ def make_figures(
             try:
                 files, note = maker()
             except Exception as exc:  # noqa: BLE001 - one figure must not stop the report
-                entry["skipped"] = f"drawing failed: {type(exc).__name__}: {exc}"
+                message = str(exc).replace(f"{out.resolve()}/", "").replace(f"{out}/", "")
+                entry["skipped"] = f"drawing failed: {type(exc).__name__}: {message}"
             else:
                 if files is None:
                     entry["skipped"] = note
