@@ -16,11 +16,36 @@ from biped_opt.ocp import Block
 ACTIVE_TOLERANCE = 1e-6
 """A variable within ``ACTIVE_TOLERANCE * (1 + |bound|)`` of a finite bound sits on it."""
 
+NEAR_TOLERANCE = 1e-3
+"""A variable within ``NEAR_TOLERANCE * (1 + |bound|)`` of a bound whose multiplier is at least
+:data:`ACTIVE_MULTIPLIER` (with the sign of that side) sits on it too: an interior-point
+optimum stays a small distance inside an active bound (the barrier), farther than
+:data:`ACTIVE_TOLERANCE` when the variable is little scaled; a solved soft run had its three
+stiffness parameters 1e-5 to 6e-5 below their caps with multipliers 1.5e-3 to 1.2e-2."""
 
-def _side(value: float, lo: float, hi: float) -> str | None:
+ACTIVE_MULTIPLIER = 1e-6
+"""Smallest bound multiplier [cost per unit of the variable] that marks a near bound active;
+an inactive bound's multiplier at an IPOPT optimum is the barrier parameter over the distance,
+orders of magnitude below."""
+
+
+def _side(value: float, lo: float, hi: float, lam: float = 0.0) -> str | None:
+    """The bound ``value`` sits on (``lam``: its multiplier, negative on a lower bound)."""
     if np.isfinite(lo) and value - lo <= ACTIVE_TOLERANCE * (1.0 + abs(lo)):
         return "lower"
     if np.isfinite(hi) and hi - value <= ACTIVE_TOLERANCE * (1.0 + abs(hi)):
+        return "upper"
+    if (
+        np.isfinite(lo)
+        and lam <= -ACTIVE_MULTIPLIER
+        and value - lo <= NEAR_TOLERANCE * (1.0 + abs(lo))
+    ):
+        return "lower"
+    if (
+        np.isfinite(hi)
+        and lam >= ACTIVE_MULTIPLIER
+        and hi - value <= NEAR_TOLERANCE * (1.0 + abs(hi))
+    ):
         return "upper"
     return None
 
@@ -32,7 +57,7 @@ def _node_bounds(nlp, w, lam, blocks, names: list[str], phase: str) -> list[dict
         idx = blk.indices.reshape(-1, blk.indices.shape[-1])
         for col, name in enumerate(names):
             for i in idx[:, col]:
-                side = _side(float(w[i]), float(nlp.lbx[i]), float(nlp.ubx[i]))
+                side = _side(float(w[i]), float(nlp.lbx[i]), float(nlp.ubx[i]), float(lam[i]))
                 if side is None:
                     continue
                 key = (name, side)
@@ -59,7 +84,7 @@ def _scalar_bound(nlp, w, lam, i: int) -> dict:
         "value": value,
         "lower": lo,
         "upper": hi,
-        "active": _side(value, lo, hi),
+        "active": _side(value, lo, hi, float(lam[i])),
         "multiplier": float(lam[i]),
     }
 
