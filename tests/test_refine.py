@@ -348,3 +348,42 @@ def test_a_refined_round_that_fails_warm_is_solved_again_from_the_default_start(
     assert rounds[1]["warm_start_failed"] == "restoration_failed" and rounds[1]["cot"] == 0.80
     assert "warm_start_failed" not in rounds[2] and rounds[2]["mesh_change"]["cot"] < 0.01
     assert r.meta["mesh_independent"] and r.meta["resolved"]
+
+
+def test_a_round_that_spends_the_time_budget_is_kept(monkeypatch):
+    """A finer round that ends max_time is the result: the retry from the default start would
+    not start with the budget spent, and its empty result would replace the round's."""
+    import time
+
+    import biped_opt.gaits.refine as refine
+    from biped_opt.ocp.time_budget import time_budget
+
+    seen = []
+
+    def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
+        seen.append((options.degree, warm_start is not None))
+        first = options.degree == 3
+        if not first:
+            time.sleep(0.05)  # spends the budget
+        meta = {
+            "status": "optimal" if first else "max_time",
+            "gait": "run",
+            "cot": 0.3 if first else 0.25,
+            "iterations": 40 if first else 900,
+            "stiffness": {"hip": 5.0},
+            "active_bounds": {"stiffness": {}},
+            "verification": {"resim_drift_local": 5e-3, "loop_gap": 1e-12},
+        }
+        return GaitResult(meta=meta, solution=None)
+
+    monkeypatch.setattr(refine, "solve_gait", fake_solve)
+    request = refine.GaitRequest("run", "soft", 0.2, 0.01)
+    with time_budget(0.02):
+        r = refine.solve_resolved(None, request, GaitOptions())
+    assert seen == [(3, False), (5, True)]  # no retry from the default start
+    assert r.meta["status"] == "max_time" and r.meta["iterations"] == 900
+    assert not r.meta["resolved"]
+    # with time left, a failed warm-started round is solved again from the default start
+    seen.clear()
+    r = refine.solve_resolved(None, request, GaitOptions())
+    assert seen == [(3, False), (5, True), (5, False)]

@@ -216,7 +216,8 @@ def solve_resolved(
         seed = result if result.success else None  # after a failure: the default start
         result = solve_gait(robot, request, options, solver, warm_start=seed, verify=True)
         warm_failed = None
-        if seed is not None and not result.success:  # the finer mesh from the default start
+        retry = seed is not None and not result.success and time_budget.remaining() != 0.0
+        if retry:  # the finer mesh from the default start (a spent budget would not start it)
             warm_failed = str(result.status)
             result = solve_gait(robot, request, options, solver, warm_start=None, verify=True)
     result.meta["mesh_refinement"] = history
