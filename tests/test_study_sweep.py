@@ -377,3 +377,24 @@ def test_running_cases_are_marked_while_solved_and_named_by_the_progress_bar(tmp
     mark_running(tmp_path, grid[0])
     assert Progress(tmp_path, grid, enabled=False).running() == ""
     assert [_elapsed(t) for t in (5, 125, 7500)] == ["5s", "2m", "2h05"]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_log_lines_name_each_finished_case(tmp_path, capsys, workers):
+    """progress="lines": one line per case as it finishes (status, CoT when converged, wall
+    time, counts), from this process (one worker) or from the case files (two)."""
+    cases = build_grid(["walk"], ["rigid", "soft"], [0.1, 0.2], [0.0])
+    solver = ToySolver(infeasible_at={"walk-soft-v0.200-f0.000"})
+    run_sweep(cases, solver, tmp_path, workers=workers, progress="lines")
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip()]
+    assert len(lines) == 4
+    by_case = {ln.split()[1].rstrip(":"): ln for ln in lines}
+    assert sorted(by_case) == sorted(c.id for c in cases)
+    ok = by_case["walk-rigid-v0.100-f0.000"]
+    assert ": optimal, CoT 0.21" in ok and "s (" in ok
+    bad = by_case["walk-soft-v0.200-f0.000"]
+    assert ": infeasible," in bad and "CoT" not in bad
+    assert lines[-1].endswith("(4 of 4 finished, 1 failed)")
+    # a resumed sweep has nothing new to report
+    run_sweep(cases, solver, tmp_path, workers=workers, progress="lines")
+    assert capsys.readouterr().out.strip() == ""

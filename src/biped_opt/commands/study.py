@@ -11,7 +11,8 @@ Cases of the same gait, actuation and clearance form a chain along the speed: ea
 warm-started from the previous converged one (and retried from the default guess when that
 fails).  Chains run in parallel on --workers local processes, or on a Dask cluster with
 --scheduler ADDRESS (the cluster must share DIR).  The progress bar counts the finished and
-failed cases and names the cases being solved, with their time so far.
+failed cases and names the cases being solved, with their time so far; with --no-progress a
+line per finished case is printed instead (its status, CoT and wall time), for a log file.
 
 Resume: every case is written to DIR/cases/<case id>.json as soon as it finishes (failed ones
 too, with their status).  Running the same command on the same DIR again skips finished cases,
@@ -85,6 +86,7 @@ from biped_opt.model.actuators import require_motor_inertia
 from biped_opt.results.files import check_output_folder
 from biped_opt.study.case_files import failed_cases, finished_cases
 from biped_opt.study.grid import ACTUATIONS, GAITS, Case, build_grid, default_grid
+from biped_opt.study.progress import LINES
 from biped_opt.study.runner import run_study
 from biped_opt.study.sensitivity import VARIANTS, run_sensitivity, select_variants
 from biped_opt.study.settings import StudySettings, load_study_robot
@@ -130,7 +132,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "the intervals at the same degree change its CoT by < 1 %% and every stiffness by "
         "< 5 %% (up to 4 rounds; a soft case then takes tens of minutes)",
     )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar: one line per finished case instead (status, CoT, wall time), "
+        "for a log file",
+    )
     parser.add_argument(
         "--retry-failed",
         action="store_true",
@@ -279,7 +286,7 @@ def _run_options(args: argparse.Namespace) -> dict:
     return {
         "workers": args.workers,
         "scheduler": args.scheduler,
-        "progress": not args.no_progress,
+        "progress": LINES if args.no_progress else True,
         "retry_failed": args.retry_failed,
         "multistart": args.multistart,
         "rounds": args.rounds,

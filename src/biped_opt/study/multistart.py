@@ -154,7 +154,7 @@ def run_multistart(
     workers: int | None = 1,
     load_result: LoadResult | None = None,
     min_gain: float = 1e-4,
-    progress: bool = False,
+    progress: bool | str = False,
     mp_context: str = "spawn",
 ) -> dict[str, Any]:
     """Polish every finished case of a study from several starts (see the module docstring).
@@ -174,7 +174,7 @@ def run_multistart(
         load_result: reads a saved result folder as a warm start (default
             :meth:`GaitResult.load <biped_opt.results.GaitResult.load>`).
         min_gain: relative CoT gain [-] a start needs to replace a verified best.
-        progress: print one line per round.
+        progress: print one line per round (any true value).
         mp_context: multiprocessing start method of the workers.
 
     Returns:

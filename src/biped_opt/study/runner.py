@@ -107,7 +107,7 @@ def run_study(
     settings: StudySettings | None = None,
     workers: int | None = None,
     scheduler: Any = None,
-    progress: bool = True,
+    progress: bool | str = True,
     retry_failed: bool = False,
     multistart: bool = False,
     rounds: int = 2,
@@ -127,7 +127,8 @@ def run_study(
             environment, which they inherit (:func:`~biped_opt.study.workers.set_worker_threads`;
             a value already set is kept).  Dask workers must be started with them.
         scheduler: Dask scheduler address or client (None: local processes).
-        progress: show a progress bar.
+        progress: True: a progress bar; ``"lines"``: one line per finished case (and per
+            multi-start round); False: nothing (:func:`~biped_opt.study.sweep.run_sweep`).
         retry_failed: solve the failed cases of the folder again (their old records are kept
             in ``cases/retried/``).
         multistart: after the sweep, polish every case from several starts and keep its best

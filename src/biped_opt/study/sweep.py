@@ -96,7 +96,7 @@ def run_sweep(
     out_dir: str | os.PathLike,
     workers: int | None = None,
     scheduler: Any = None,
-    progress: bool = True,
+    progress: bool | str = True,
     payload_io: PayloadIO | None = DATA_PAYLOAD,
     max_crashes: int = 2,
     mp_context: str = "spawn",
@@ -119,7 +119,9 @@ def run_sweep(
             (:func:`~biped_opt.study.workers.set_worker_threads`).
         scheduler: ``None`` for local processes, or a Dask scheduler address, or a
             ``dask.distributed.Client`` (one task per chain; ``out_dir`` must be shared).
-        progress: show a tqdm bar of cases done, failed and remaining.
+        progress: True: a tqdm bar of cases done, failed and remaining; ``"lines"``
+            (:data:`~biped_opt.study.progress.LINES`): one line per finished case on stdout
+            (status, CoT, wall time, counts), for a log file; False: nothing.
         payload_io: how payloads are saved and loaded (default :data:`DATA_PAYLOAD`: arrays and
             JSON, no pickle; :data:`PICKLE_PAYLOAD` is an unsafe opt-in); ``None``: not saved (a
             resumed sweep then starts the first unfinished case of a chain from the default
