@@ -49,15 +49,15 @@ def case_line(record: Mapping[str, Any], done: int, total: int, failed: int) -> 
 class Progress:
     """Counts finished cases from the case files (works for every backend).
 
-    ``mode``: True (or ``"bar"``) for the tqdm bar, :data:`LINES` for one line per finished case
-    on ``stream`` (default stdout), False for nothing.
+    ``enabled``: True for the tqdm bar, :data:`LINES` for one line per finished case on
+    ``stream`` (default stdout), False for nothing.
     """
 
     def __init__(
         self,
         out_dir: Path,
         cases: Sequence[Case],
-        mode: bool | str,
+        enabled: bool | str,
         stream: TextIO | None = None,
     ) -> None:
         self.folder = out_dir / CASES_DIR
@@ -69,9 +69,9 @@ class Progress:
         self.stream = None
         self._refreshed = time.monotonic()
         self._scan(update=False)
-        if mode == LINES:
+        if enabled == LINES:
             self.stream = stream or sys.stdout
-        elif mode:
+        elif enabled:
             self.bar = tqdm(total=len(cases), initial=self.done, unit="case", desc="sweep")
             self._postfix()
 
