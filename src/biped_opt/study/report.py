@@ -207,7 +207,8 @@ def _merge_lines(merge: Mapping[str, Any] | None) -> Lines:
             if s.get("kind") == "folder"
             else "a results table (its rows; no gaits, so no warm starts or snapshots from them)"
         )
-        lines.append(f"  - `{s.get('path')}`: {s.get('cases')} cases, {what}")
+        n = s.get("cases")
+        lines.append(f"  - `{s.get('path')}`: {n} case{'' if n == 1 else 's'}, {what}")
     dups = merge.get("duplicates") or []
     if dups:
         lines.append(
