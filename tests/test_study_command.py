@@ -179,6 +179,20 @@ def test_rerun_resumes_without_solving(study_dir):
     assert study["solved_this_run"] == 0 and study["converged"] == 2
 
 
+def test_resume_without_grid_options_takes_the_folders_grid(study_dir):
+    """`biped-opt study --out DIR` alone resumes DIR/grid.json, not the paper's 240 cases."""
+    out, _ = study_dir
+    before = _snapshot(out)
+    stdout, stderr = io.StringIO(), io.StringIO()
+    keep = ["--intervals", "10", "4", "--workers", "1", "--no-progress"]
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main(["study", "--out", str(out), *keep])
+    assert code == 0, stderr.getvalue()
+    assert f"resuming the 2 cases of {out / 'grid.json'}" in stdout.getvalue()
+    assert "2 cases (2 already finished, 0 to solve)" in stdout.getvalue()
+    assert _snapshot(out) == before
+
+
 def test_resume_with_other_settings_is_refused(study_dir):
     out, _ = study_dir
     before = _snapshot(out)

@@ -17,6 +17,7 @@ from biped_opt.cli import main
 from biped_opt.errors import ProblemDefinitionError, ResultFileError
 from biped_opt.study import Case, StudySettings, Table
 from biped_opt.study.case_files import case_path, write_record
+from biped_opt.study.grid_file import read_grid_file
 from biped_opt.study.merge import MERGE_FILE, merge_studies
 from biped_opt.study.sweep import CaseResult, run_sweep
 
@@ -103,6 +104,8 @@ def test_two_folders_merge_into_a_study_that_resumes(tmp_path):
     extra = _case("walk", "rigid", 0.5)
     run_sweep([*walk_rigid, *walk_soft, extra], solve, out, workers=1, progress=False)
     assert calls == [extra.id]  # the merged cases are finished: only the new one is solved
+    # the merged folder's grid is the union of its sources' cases
+    assert sorted(c.id for c in read_grid_file(out)) == sorted(c.id for c in walk_rigid + walk_soft)
 
 
 def test_a_case_in_several_sources_keeps_the_verified_cheapest(tmp_path):

@@ -16,7 +16,9 @@ line per finished case is printed instead (its status, CoT and wall time), for a
 
 Resume: every case is written to DIR/cases/<case id>.json as soon as it finishes (failed ones
 too, with their status).  Running the same command on the same DIR again skips finished cases,
-so an interrupted study (Ctrl-C, a killed job) loses nothing that had finished.  Failed cases
+so an interrupted study (Ctrl-C, a killed job) loses nothing that had finished; without any
+grid option (--quick, --gaits, --actuations, --speeds, --clearances), `biped-opt study --out
+DIR` resumes the cases of DIR/grid.json, the grid of the folder's last run.  Failed cases
 are not solved again unless --retry-failed is given (their old records then move to
 DIR/cases/retried/).  DIR keeps the solve settings of its first run (settings.json); resuming
 with other --intervals, --max-iter, --degree or robot options is refused.
@@ -86,6 +88,7 @@ from biped_opt.model.actuators import require_motor_inertia
 from biped_opt.results.files import check_output_folder
 from biped_opt.study.case_files import failed_cases, finished_cases
 from biped_opt.study.grid import ACTUATIONS, GAITS, Case, build_grid, default_grid
+from biped_opt.study.grid_file import GRID_FILE, read_grid_file
 from biped_opt.study.progress import LINES
 from biped_opt.study.runner import run_study
 from biped_opt.study.sensitivity import VARIANTS, run_sensitivity, select_variants
@@ -194,7 +197,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+GRID_OPTIONS = ("quick", "gaits", "actuations", "speeds", "clearances")
+"""The options that choose the grid; without any of them a folder's own grid is resumed."""
+
+
 def _cases(args: argparse.Namespace, robot: str) -> list[Case]:
+    if not any(getattr(args, name) for name in GRID_OPTIONS):
+        own = read_grid_file(args.out)
+        if own is not None:
+            print(f"resuming the {len(own)} cases of {args.out / GRID_FILE}", flush=True)
+            return own
     if args.speeds is None:
         return default_grid(
             robot=robot,

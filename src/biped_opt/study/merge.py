@@ -1,11 +1,12 @@
 """One study from several: :func:`merge_studies` (``biped-opt merge``).
 
 A study solved in pieces (several machines, several ``--out`` folders, a grid finished later)
-is merged into a new folder that is an ordinary study folder: ``settings.json``, one record per
-case in ``cases/``, the solved gaits in ``results/``, and the table, numbers, figures and report
-written by the same code as :func:`~biped_opt.study.runner.run_study`.  Running
-``biped-opt study --out MERGED`` with the folder's settings then resumes it: the merged cases
-are skipped, the others are solved.
+is merged into a new folder that is an ordinary study folder: ``settings.json``, ``grid.json``
+(the merged cases), one record per case in ``cases/``, the solved gaits in ``results/``, and
+the table, numbers, figures and report written by the same code as
+:func:`~biped_opt.study.runner.run_study`.  Running ``biped-opt study --out MERGED`` with the
+folder's settings then resumes it: the merged cases are skipped, the others are solved (without
+grid options, the merged cases are the grid).
 
 A source is
 
@@ -39,6 +40,7 @@ from biped_opt.study.case_files import CASES_DIR, case_path, write_record
 from biped_opt.study.files import atomic_write_bytes, read_record
 from biped_opt.study.gait_case import RESULTS_DIR
 from biped_opt.study.grid import Case
+from biped_opt.study.grid_file import write_grid_file
 from biped_opt.study.settings import SETTINGS_FILE, StudySettings
 from biped_opt.study.table import LEADING_COLUMNS, TRAILING_COLUMNS, Table, row_from_record
 
@@ -250,6 +252,7 @@ def merge_studies(
     (out / CASES_DIR).mkdir(parents=True, exist_ok=True)
     settings_text = json.dumps(settings.to_dict(), indent=1, sort_keys=True) + "\n"
     atomic_write_bytes(out / SETTINGS_FILE, settings_text.encode())
+    write_grid_file(out, cases)
     for case_id, (source, record) in kept.items():
         _copy_case(source, case_id, record, out)
     merge = {

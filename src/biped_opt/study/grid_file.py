@@ -1,0 +1,75 @@
+"""The grid of a study folder: ``grid.json``, the cases its last run was asked to solve.
+
+A study folder keeps its solve settings (``settings.json``) and, in ``grid.json``, its cases.
+``biped-opt study --out DIR`` without any grid option (``--quick``, ``--gaits``,
+``--actuations``, ``--speeds``, ``--clearances``) then resumes the folder's own cases instead
+of starting the paper's full grid in it.  A run with grid options replaces the file with its
+own cases; a merged folder (:mod:`biped_opt.study.merge`) holds the union of its sources.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from biped_opt.errors import BipedOptError, ResultFileError
+from biped_opt.study.files import atomic_write_bytes
+from biped_opt.study.grid import Case
+
+__all__ = ["GRID_FILE", "read_grid_file", "write_grid_file"]
+
+GRID_FILE = "grid.json"
+_FIELDS = ("gait", "actuation", "speed", "clearance", "robot")
+
+
+def write_grid_file(out_dir: str | os.PathLike, cases: Iterable[Case]) -> Path:
+    """Write ``out_dir/grid.json``: one entry (gait, actuation, speed [m/s], clearance [m],
+    robot) per case, in the given order.  Returns its path."""
+    rows = [
+        {
+            "gait": c.gait.value,
+            "actuation": c.actuation.value,
+            "speed": c.speed,
+            "clearance": c.clearance,
+            "robot": c.robot,
+        }
+        for c in dict.fromkeys(cases)
+    ]
+    path = Path(out_dir) / GRID_FILE
+    atomic_write_bytes(path, (json.dumps({"cases": rows}, indent=1) + "\n").encode())
+    return path
+
+
+def read_grid_file(out_dir: str | os.PathLike) -> list[Case] | None:
+    """The cases of ``out_dir/grid.json`` (None when the folder has no such file).
+
+    Raises:
+        ResultFileError: the file exists but is not a grid written by :func:`write_grid_file`
+            (the message names the file and the entry).
+    """
+    path = Path(out_dir) / GRID_FILE
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ResultFileError(
+            f"{path} is not readable JSON ({exc}); remove it or rewrite it "
+            "with a grid option (--gaits, --speeds, ...)"
+        ) from None
+    rows = data.get("cases") if isinstance(data, dict) else None
+    if not isinstance(rows, list) or not rows:
+        raise ResultFileError(f"{path} has no 'cases' list; expected {{'cases': [{{...}}]}}")
+    cases = []
+    for k, row in enumerate(rows):
+        if not isinstance(row, dict) or any(f not in row for f in _FIELDS):
+            raise ResultFileError(
+                f"{path}: entry {k} is {row!r}; each entry needs the keys {list(_FIELDS)}"
+            )
+        try:
+            cases.append(Case(**{f: row[f] for f in _FIELDS}))
+        except (TypeError, ValueError, BipedOptError) as exc:
+            raise ResultFileError(f"{path}: entry {k} is not a valid case: {exc}") from None
+    return cases
