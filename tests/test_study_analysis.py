@@ -387,6 +387,29 @@ def test_table_keeps_the_resimulation_checks(tmp_path):
     assert row["resim_drift_local"] == 3.5e-4 and row["loop_gap"] == 2.5e-11
 
 
+def test_mesh_independence_reaches_the_table_and_the_report(tmp_path):
+    """A mesh-checked record's verdict is a column, counted per gait and actuation."""
+    from biped_opt.study.gait_case import case_record
+    from biped_opt.study.report import _headline_section
+
+    rounds = [{"intervals": [24, 8], "degree": 5}, {"intervals": [48, 16], "degree": 5}]
+    meta = {"status": "optimal", "cot": 0.2, "mesh_refinement": rounds, "resolved": True}
+    assert "mesh_independent" not in case_record(meta)  # refined, not mesh-checked
+    assert case_record({**meta, "mesh_independent": True})["mesh_independent"] is True
+    recs = []
+    for v, independent in ((0.3, True), (0.35, False), (0.4, None)):
+        rec = _record(Case("walk", "soft", v, 0.01), cot=0.2)
+        rec["mesh_independent"] = independent
+        recs.append(rec)
+    recs.append(_record(Case("walk", "rigid", 0.3, 0.01), cot=0.3))
+    Table.from_records(recs).to_csv(tmp_path / "summary.csv")
+    table = Table.from_csv(tmp_path / "summary.csv")
+    assert [r["mesh_independent"] for r in table.rows] == [None, True, False, None]
+    text = "\n".join(_headline_section({"cases": 4, "converged": 4}, table))
+    assert "| walk | soft | 3 | 3 | 0 | 3 | 1 of 2 checked |" in text
+    assert "| walk | rigid | 1 | 1 | 0 | 1 | not checked |" in text
+
+
 def test_lowest_common_speed_skips_cases_that_fail_verification():
     from biped_opt.results.verification import DRIFT_LIMIT
     from biped_opt.study.analysis import lowest_common_speed

@@ -66,7 +66,9 @@ def test_two_folders_merge_into_a_study_that_resumes(tmp_path):
     payload = b / "cases" / f"{walk_soft[1].id}.payload.json"
     payload.write_text(json.dumps({"result_dir": f"results/{walk_soft[1].id}"}), encoding="utf-8")
     (b / "results" / walk_soft[1].id).mkdir(parents=True)
-    (b / "results" / walk_soft[1].id / "result.json").write_text("{}", encoding="utf-8")
+    # a stub gait whose result.json holds the mesh-check verdict the old record lacks
+    stub = json.dumps({"mesh_independent": True})
+    (b / "results" / walk_soft[1].id / "result.json").write_text(stub, encoding="utf-8")
     record = json.loads(case_path(b, walk_soft[1]).read_text())
     record["payload_file"] = payload.name
     case_path(b, walk_soft[1]).write_text(json.dumps(record))
@@ -86,6 +88,8 @@ def test_two_folders_merge_into_a_study_that_resumes(tmp_path):
     assert (out / "cases" / payload.name).is_file()
     merged = json.loads(case_path(out, walk_soft[1]).read_text())
     assert merged["merged_from"] == "../b" and merged["payload_file"] == payload.name
+    assert merged["mesh_independent"] is True  # taken from the gait's result.json
+    assert "mesh_independent" not in json.loads(case_path(out, walk_soft[0]).read_text())
     report = (out / "REPORT.md").read_text()
     assert "merged by `biped-opt merge` from" in report and "`../b`: 2 cases" in report
     assert str(tmp_path) not in (out / "study.json").read_text()  # no absolute path

@@ -87,7 +87,8 @@ def case_record(meta: Mapping[str, Any]) -> dict[str, Any]:
     ``max_constraint_violation`` and, from the verification (None when it did not run),
     ``resim_drift_local`` [mixed state units] and ``fine_defect_max``; for a refined solve
     (:func:`~biped_opt.gaits.refine.solve_resolved`) ``resolved``, the final ``mesh``
-    (intervals, degree) and ``refinement_rounds``.
+    (intervals, degree) and ``refinement_rounds``; for a mesh-checked one also
+    ``mesh_independent``.
     """
     record = {k: meta.get(k) for k in _RECORD_KEYS}
     kzz = meta.get("kzz")
@@ -105,6 +106,8 @@ def case_record(meta: Mapping[str, Any]) -> dict[str, Any]:
         record["resolved"] = meta.get("resolved")
         record["mesh"] = {"intervals": rounds[-1]["intervals"], "degree": rounds[-1]["degree"]}
         record["refinement_rounds"] = len(rounds) - 1
+        if "mesh_independent" in meta:
+            record["mesh_independent"] = bool(meta["mesh_independent"])
     return record
 
 

@@ -193,6 +193,17 @@ def _check_out(out: Path) -> None:
         )
 
 
+def _mesh_verdict(result_json: Path) -> dict[str, bool]:
+    """``{"mesh_independent": bool}`` from a saved gait's ``result.json`` when it holds the
+    verdict of a mesh check, else ``{}``."""
+    try:
+        meta = json.loads(result_json.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    verdict = meta.get("mesh_independent") if isinstance(meta, dict) else None
+    return {"mesh_independent": verdict} if isinstance(verdict, bool) else {}
+
+
 def _copy_case(source: MergeSource, case_id: str, record: dict[str, Any], out: Path) -> None:
     record = dict(record)
     record["merged_from"] = source.label
@@ -202,6 +213,8 @@ def _copy_case(source: MergeSource, case_id: str, record: dict[str, Any], out: P
         if record.get("payload_file") and pointer.is_file() and results.is_dir():
             shutil.copytree(results, out / RESULTS_DIR / case_id)
             shutil.copy2(pointer, out / CASES_DIR / pointer.name)
+            if "mesh_independent" not in record:  # a record written before it held the verdict
+                record.update(_mesh_verdict(results / "result.json"))
         else:
             record["payload_file"] = None
     write_record(case_path(out, Case.from_dict(record)), record)

@@ -257,8 +257,8 @@ def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
         f"curves use the {n_used} of them that pass the re-simulation checks (drift <= "
         f"{DRIFT_LIMIT:g}, loop gap <= {LOOP_GAP_LIMIT:g} m).**",
         "",
-        "| gait | actuation | cases | converged | of them acceptable | used |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| gait | actuation | cases | converged | of them acceptable | used | mesh-independent |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for g in (Gait.WALK, Gait.RUN):
         for a in (Actuation.RIGID, Actuation.SOFT):
@@ -267,7 +267,13 @@ def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
                 ok = sum(1 for r in rows if is_converged(r["status"]))
                 used = sum(1 for r in rows if usable(r))
                 acc = sum(1 for r in rows if r["status"] == Status.ACCEPTABLE)
-                lines.append(f"| {g} | {a} | {len(rows)} | {ok} | {acc} | {used} |")
+                checked = [r for r in rows if r.get("mesh_independent") is not None]
+                independent = (
+                    f"{sum(1 for r in checked if r['mesh_independent'])} of {len(checked)} checked"
+                    if checked
+                    else "not checked"
+                )
+                lines.append(f"| {g} | {a} | {len(rows)} | {ok} | {acc} | {used} | {independent} |")
     saving = study.get("walk_saving") or []
     if saving:
         lines += ["", "Saving of soft over rigid walking (best over f_h):", ""]

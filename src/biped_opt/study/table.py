@@ -12,7 +12,9 @@ here (all optional but ``status``):
   comes without names);
 - ``kzz`` = ``{"mean", "min", "max"}`` or flat ``kzz_mean``/``kzz_min``/``kzz_max``: statistics of
   the vertical Cartesian stiffness K_zz of the stance leg over the half cycle [N/m] (eq. (15));
-- ``iterations``, ``solve_time_s`` [s].
+- ``iterations``, ``solve_time_s`` [s];
+- ``mesh_independent``: True / False when the case was mesh-checked (its CoT and stiffness
+  within the tolerances of :mod:`biped_opt.gaits.refine` on twice the intervals), else empty.
 
 The CSV is written with the standard :mod:`csv` module (numbers as ``repr`` of floats, so they
 read back exactly; missing values as empty cells) and reads with ``pandas.read_csv``.
@@ -70,6 +72,7 @@ TRAILING_COLUMNS: tuple[str, ...] = (
     "cold_retry",
     "resim_drift_local",
     "loop_gap",
+    "mesh_independent",
 )
 _FLOAT_COLUMNS = {
     "speed",
@@ -84,7 +87,7 @@ _FLOAT_COLUMNS = {
     "loop_gap",
 }
 _INT_COLUMNS = {"iterations"}
-_BOOL_COLUMNS = {"cold_retry"}
+_BOOL_COLUMNS = {"cold_retry", "mesh_independent"}
 
 
 def _float_or_none(x: Any) -> float | None:
@@ -164,6 +167,8 @@ def row_from_record(record: Mapping[str, Any]) -> dict[str, Any]:
     row["cold_retry"] = bool(record.get("cold_retry", False))
     row["resim_drift_local"] = _float_or_none(record.get("resim_drift_local"))
     row["loop_gap"] = _float_or_none(record.get("loop_gap"))
+    independent = record.get("mesh_independent")
+    row["mesh_independent"] = independent if isinstance(independent, bool) else None
     return row
 
 
