@@ -119,3 +119,78 @@ def test_solve_warm_starts_from_the_nearest_result_of_a_folder(robot, solved, tm
     assert main(command) == 2
     err = capsys.readouterr().err.strip()
     assert "no converged walk result" in err and len(err.splitlines()) == 1
+
+
+def _study_settings():
+    from biped_opt.study import StudySettings
+
+    return StudySettings(
+        robot=str(POINTFOOT),
+        feet=("left=foot_a", "right=foot_b"),
+        pairs=("hip_a:hip_b", "knee_a:knee_b"),
+    )
+
+
+def test_a_study_case_without_a_warm_start_begins_at_the_library(solved, tmp_path, monkeypatch):
+    """CaseSolver: the library's nearest gait first, the default guess after a failure or when
+    the library holds no candidate; a case with a warm start does not look at the library."""
+    import biped_opt.study.gait_case as gait_case
+    from biped_opt.study import Case
+    from biped_opt.study.chain import CaseResult
+
+    calls, statuses = [], []
+
+    def fake_solve(case, warm_start, settings):
+        calls.append(warm_start)
+        return CaseResult({"status": statuses.pop(0)})
+
+    monkeypatch.setattr(gait_case, "solve_case", fake_solve)
+    library = tmp_path / "library"
+    _entry(library, "near", solved, speed=0.45)
+    solver = gait_case.CaseSolver(_study_settings(), library=str(library))
+    case = Case("walk", "rigid", 0.42, 0.01, robot=str(POINTFOOT))
+
+    statuses[:] = ["optimal"]
+    record = solver(case, None).record
+    assert isinstance(calls[-1], GaitResult) and calls[-1].meta["speed"] == 0.45
+    assert record["library_start"] == {"library": "library", "result": "near", "status": "optimal"}
+
+    calls.clear()
+    statuses[:] = ["max_iter", "optimal"]
+    record = solver(case, None).record
+    assert isinstance(calls[0], GaitResult) and calls[1] is None
+    assert record["status"] == "optimal"
+    assert record["library_start"]["status"] == "max_iter"
+    assert record["library_start"]["then_default_start"] is True
+
+    calls.clear()
+    statuses[:] = ["optimal"]
+    run_case = Case("run", "rigid", 0.42, 0.01, robot=str(POINTFOOT))
+    record = solver(run_case, None).record
+    assert calls == [None]
+    assert record["library_start"]["result"] is None
+    assert "no converged run result" in record["library_start"]["reason"]
+
+    calls.clear()
+    statuses[:] = ["optimal"]
+    neighbour = object()
+    assert "library_start" not in solver(case, neighbour).record
+    assert calls == [neighbour]
+
+    with pytest.raises(ResultFileError, match="is not a folder"):
+        gait_case.CaseSolver(_study_settings(), library=str(tmp_path / "missing"))
+
+
+def test_study_command_warm_starts_from_a_library(solved, tmp_path):
+    """`biped-opt study --warm-start LIBRARY` end to end: a real solve starts from it."""
+    library = tmp_path / "library"
+    _entry(library, "near", solved)
+    out = tmp_path / "study"
+    command = ["study", "--out", str(out), "--robot", str(POINTFOOT), *ROBOT_OPTIONS]
+    command += ["--gaits", "walk", "--actuations", "rigid", "--speeds", "0.42"]
+    command += ["--clearances", "0.01", "--workers", "1", "--no-progress"]
+    assert main([*command, "--warm-start", str(library)]) == 0
+    (path,) = [p for p in (out / "cases").glob("walk-rigid-*.json") if ".payload" not in p.name]
+    record = json.loads(path.read_text())
+    assert record["status"] == "optimal" and record["warm_started"] is True
+    assert record["library_start"] == {"library": "library", "result": "near", "status": "optimal"}

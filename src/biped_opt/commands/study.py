@@ -35,6 +35,10 @@ Outputs in DIR:
                      convergence, differences explained
   results/<case id>/ each solved gait (result.json + result.npz; `biped-opt play` reads it)
 
+Library (--warm-start LIBRARY): a case that would start from the default guess starts from the
+nearest converged gait of LIBRARY (a study folder solved before, on another mesh or clearance),
+and from the default guess only when that solve fails.
+
 Multi-start (--multistart [--rounds N]): after the sweep, every case is solved again from
 several starts: cold (a soft case also cold with a stiffness guess of 5 N m/rad, recorded as the
 same start when the mesh's stiffness caps clip it to the default one), warm from both
@@ -167,6 +171,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "a failed one, each multi-start start) after SECONDS of wall time over all its solver "
         "calls; a case whose last solve spent it is recorded max_time and solved again with "
         "--retry-failed (default: no limit; not a setting of DIR, a resume may change it)",
+    )
+    parser.add_argument(
+        "--warm-start",
+        type=Path,
+        default=None,
+        metavar="LIBRARY",
+        help="a folder of solved gaits (another study folder, biped-opt solve outputs): a case "
+        "that would start from the default guess (the first of its chain, or the retry after a "
+        "failed warm start) starts from the nearest converged gait there (same gait; same "
+        "actuation first; nearest speed and clearance), then from the default guess if that "
+        "fails; the record's library_start names it (default: none; not a setting of DIR)",
     )
     parser.add_argument(
         "--sensitivity",
@@ -303,6 +318,7 @@ def _run_options(args: argparse.Namespace) -> dict:
         "multistart": args.multistart,
         "rounds": args.rounds,
         "case_time_limit": args.case_time_limit,
+        "warm_start_library": args.warm_start,
     }
 
 

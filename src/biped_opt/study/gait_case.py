@@ -23,18 +23,19 @@ from typing import Any
 
 import numpy as np
 
-from biped_opt.errors import ResultFileError
+from biped_opt.errors import BipedOptError, ResultFileError
 from biped_opt.gaits.builder import build_gait
 from biped_opt.gaits.refine import MESH_CHECK_ROUNDS, Refinement, solve_resolved
 from biped_opt.gaits.solve import DEFAULT_SOLVER, GaitRequest, solve_gait
 from biped_opt.ocp.time_budget import check_seconds, time_budget
 from biped_opt.results import GaitResult
+from biped_opt.results.library import nearest_result
 from biped_opt.results.verification import DRIFT_LIMIT
 from biped_opt.study.chain import CaseResult
 from biped_opt.study.grid import Case
 from biped_opt.study.payloads import PayloadIO
 from biped_opt.study.settings import StudySettings, load_study_robot
-from biped_opt.vocabulary import Actuation
+from biped_opt.vocabulary import Actuation, is_converged
 
 __all__ = [
     "DRIFT_LIMIT",
@@ -178,17 +179,58 @@ class CaseSolver:
             :func:`~biped_opt.ocp.time_budget.time_budget`); a solve that spends it ends
             ``max_time``.  None: no limit.  It is not a setting of the folder: a resumed study
             may use another.
+        library: a folder of solved gaits (:mod:`biped_opt.results.library`): a case called
+            without a warm start (the first of its chain, one whose predecessors all failed,
+            or the retry after a failed warm start) starts from its nearest gait there, and
+            from the default guess when that solve fails; the record's ``library_start``
+            names the gait (relative to the library), its status and whether the default start
+            followed.  None: the default guess.  Not a setting of the folder.
     """
 
     settings: StudySettings = field(default_factory=StudySettings)
     time_limit: float | None = None
+    library: str | None = None
 
     def __post_init__(self) -> None:
         check_seconds(self.time_limit)  # now, not in a worker
+        if self.library is not None and not Path(self.library).expanduser().is_dir():
+            raise ResultFileError(
+                f"warm-start library {self.library!r} is not a folder; give a folder of solved "
+                "gaits (a study folder, a folder of `biped-opt solve` outputs)"
+            )
 
     def __call__(self, case: Case, warm_start: Any) -> CaseResult:
+        if warm_start is None and self.library is not None:
+            return self._from_library(case)
         with time_budget(self.time_limit):
             return solve_case(case, warm_start, self.settings)
+
+    def _from_library(self, case: Case) -> CaseResult:
+        """A case without a warm start: from the library's nearest gait, then (when that fails
+        or the library has none) from the default guess; each solve has the time limit."""
+        robot = load_study_robot(case.robot, self.settings)
+        root = Path(self.library).expanduser()
+        try:
+            entry = nearest_result(
+                root, robot, case.gait, case.actuation, case.speed, case.clearance
+            )
+            seed = GaitResult.load(entry.folder)
+        except BipedOptError as exc:  # nothing usable: the default guess
+            start = {"library": root.name, "result": None, "reason": str(exc)}
+            seed = None
+        else:
+            start = {"library": root.name, "result": entry.folder.relative_to(root).as_posix()}
+        result = None
+        if seed is not None:
+            with time_budget(self.time_limit):
+                result = solve_case(case, seed, self.settings)
+            start["status"] = result.record["status"]
+        if result is None or not is_converged(result.record["status"]):
+            with time_budget(self.time_limit):
+                result = solve_case(case, None, self.settings)
+            start["then_default_start"] = seed is not None
+        result.record["library_start"] = start
+        return result
 
     def same_start(self, case: Case, start: ColdStart) -> bool:
         """Whether ``start`` is the case's default cold start once its guess is clipped to the

@@ -113,6 +113,7 @@ def run_study(
     multistart: bool = False,
     rounds: int = 2,
     case_time_limit: float | None = None,
+    warm_start_library: str | os.PathLike | None = None,
 ) -> dict[str, Any]:
     """Solve (or resume) a study and write its table, numbers, figures and report.
 
@@ -142,6 +143,10 @@ def run_study(
             does each multi-start start); a case whose last solve spends it is recorded
             ``max_time`` (solved again with ``retry_failed``).  None: no limit.  Not a setting
             of the folder.
+        warm_start_library: a folder of solved gaits (a study folder, ``biped-opt solve``
+            outputs): a case that would start from the default guess starts from its nearest
+            gait there first (:class:`~biped_opt.study.gait_case.CaseSolver`).  None: the
+            default guess.  Not a setting of the folder.
 
     Returns:
         The content of ``study.json``: the numbers of :func:`biped_opt.study.analysis.summarize`
@@ -176,7 +181,8 @@ def run_study(
     before = len(finished_cases(out, cases))
     if retry_failed:
         before -= len(failed_cases(out, cases))
-    solver = CaseSolver(settings, case_time_limit)
+    library = None if warm_start_library is None else str(warm_start_library)
+    solver = CaseSolver(settings, case_time_limit, library)
     table: Table = run_sweep(
         cases,
         solver,
