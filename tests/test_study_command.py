@@ -217,6 +217,8 @@ def test_failing_case_is_recorded_with_its_status(tmp_path, monkeypatch):
     assert all("skipped" in f for f in study["figures"].values())
     text = (tmp_path / "REPORT.md").read_text()
     assert f"- {case.id}: `max_iter`" in text
+    # its cost in the case table is the last iterate's, not a CoT
+    assert f"| {case.id} | max_iter | — (last iterate " in text
     # the failed gait is still saved for inspection
     assert load_case_result(tmp_path, case).status == "max_iter"
 

@@ -321,8 +321,13 @@ def _cases_section(table: Table, records: Mapping[str, Mapping[str, Any]]) -> Li
             if isinstance(k, Mapping)
             else "—"
         )
+        # a case that did not converge has no gait: its cost is that of the last iterate
+        # (or of the start, when the solve never began), not a CoT
+        cot = fmt(r["cot"], 4)
+        if not is_converged(r["status"]):
+            cot = "—" if r["cot"] is None else f"— (last iterate {fmt(r['cot'], 3)})"
         lines.append(
-            f"| {r['case_id']} | {r['status']} | {fmt(r['cot'], 4)} | "
+            f"| {r['case_id']} | {r['status']} | {cot} | "
             f"{fmt(r.get('mechanical_cot'), 3)} | {ks} | "
             f"{fmt(r.get('kzz_mean'), 4)} | {fmt(r.get('iterations'))} | "
             f"{fmt(r.get('solve_time_s'), 3)} | {fmt(rec.get('resim_drift_local'), 2)} |"
