@@ -21,6 +21,7 @@ from biped_opt import load_robot
 from biped_opt.cli import main
 from biped_opt.errors import ProblemDefinitionError
 from biped_opt.study import Case, StudySettings, load_case_result, run_study
+from biped_opt.study.grid_file import read_grid_file
 from biped_opt.study.report import PAPER
 from biped_opt.study.sweep import case_path
 
@@ -191,6 +192,11 @@ def test_resume_without_grid_options_takes_the_folders_grid(study_dir):
     assert f"resuming the 2 cases of {out / 'grid.json'}" in stdout.getvalue()
     assert "2 cases (2 already finished, 0 to solve)" in stdout.getvalue()
     assert _snapshot(out) == before
+    # a run on a subset of the folder's cases does not shrink its grid
+    subset = [a for a in ARGS if a != str(SPEEDS[1])]  # --speeds 0.3 only
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["study", "--out", str(out), *subset]) == 0
+    assert [c.id for c in read_grid_file(out)] == CASE_IDS
 
 
 def test_resume_with_other_settings_is_refused(study_dir):

@@ -18,7 +18,7 @@ Resume: every case is written to DIR/cases/<case id>.json as soon as it finishes
 too, with their status).  Running the same command on the same DIR again skips finished cases,
 so an interrupted study (Ctrl-C, a killed job) loses nothing that had finished; without any
 grid option (--quick, --gaits, --actuations, --speeds, --clearances), `biped-opt study --out
-DIR` resumes the cases of DIR/grid.json, the grid of the folder's last run.  Failed cases
+DIR` resumes the cases of DIR/grid.json, every case the folder's runs were given.  Failed cases
 are not solved again unless --retry-failed is given (their old records then move to
 DIR/cases/retried/).  DIR keeps the solve settings of its first run (settings.json); resuming
 with other --intervals, --max-iter, --degree or robot options is refused.

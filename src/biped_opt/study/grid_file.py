@@ -1,10 +1,11 @@
-"""The grid of a study folder: ``grid.json``, the cases its last run was asked to solve.
+"""The grid of a study folder: ``grid.json``, every case its runs have been asked to solve.
 
 A study folder keeps its solve settings (``settings.json``) and, in ``grid.json``, its cases.
 ``biped-opt study --out DIR`` without any grid option (``--quick``, ``--gaits``,
 ``--actuations``, ``--speeds``, ``--clearances``) then resumes the folder's own cases instead
-of starting the paper's full grid in it.  A run with grid options replaces the file with its
-own cases; a merged folder (:mod:`biped_opt.study.merge`) holds the union of its sources.
+of starting the paper's full grid in it.  A run with grid options adds its cases to the file
+(a run on a subset, e.g. a multi-start pass on the walks, does not shrink it); a merged folder
+(:mod:`biped_opt.study.merge`) holds the union of its sources.
 """
 
 from __future__ import annotations

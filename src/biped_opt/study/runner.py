@@ -32,7 +32,7 @@ from biped_opt.study.gait_case import (
     solve_case,
 )
 from biped_opt.study.grid import Case
-from biped_opt.study.grid_file import write_grid_file
+from biped_opt.study.grid_file import read_grid_file, write_grid_file
 from biped_opt.study.multistart import multistart_summary, run_multistart
 from biped_opt.study.report import make_figures, write_report
 from biped_opt.study.settings import SETTINGS_FILE, StudySettings, load_study_robot
@@ -120,8 +120,8 @@ def run_study(
     Args:
         out_dir: study folder.  Outputs: ``cases/`` (one record per case, written as it
             finishes), ``results/<case id>/`` (the gaits), ``summary.csv``, ``study.json``,
-            ``figures/`` (PNG + PDF), ``REPORT.md``, ``settings.json``, ``grid.json`` (the
-            cases, written first: :mod:`biped_opt.study.grid_file`).
+            ``figures/`` (PNG + PDF), ``REPORT.md``, ``settings.json``, ``grid.json`` (every
+            case the folder has been given, before solving: :mod:`~biped_opt.study.grid_file`).
         cases: the cases (e.g. :func:`biped_opt.study.grid.default_grid`), all of one robot.
         settings: solve settings (default :class:`StudySettings`).
         workers: local worker processes (None: CPU count); 1 solves in this process.  Each
@@ -177,7 +177,7 @@ def run_study(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _check_settings_file(out, settings)
-    write_grid_file(out, cases)
+    write_grid_file(out, [*(read_grid_file(out) or []), *cases])  # the folder's cases grow
     before = len(finished_cases(out, cases))
     if retry_failed:
         before -= len(failed_cases(out, cases))
