@@ -34,6 +34,26 @@ def _fake_result(
     return GaitResult(meta=meta, solution=None)
 
 
+def _soft_walk_by_mesh(cots: dict, seen: list, degree: bool = False):
+    """A fake solve_gait: an optimal, verified soft walk whose CoT is ``cots[intervals]``; each
+    call's intervals (with ``degree``: (intervals, degree)) go to ``seen``."""
+
+    def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
+        iv = options.phase_intervals("walk")
+        seen.append((iv, options.degree) if degree else iv)
+        meta = {
+            "status": "optimal",
+            "gait": "walk",
+            "cot": cots[iv],
+            "stiffness": {"hip": 10.0},
+            "active_bounds": {"stiffness": {}},
+            "verification": {"resim_drift_local": 1e-6, "loop_gap": 1e-12},
+        }
+        return GaitResult(meta=meta, solution=None)
+
+    return fake_solve
+
+
 def test_refined_options_raise_the_degree_then_double_the_intervals():
     o = GaitOptions()
     o1 = refined_options(o, "walk")
@@ -182,20 +202,7 @@ def test_mesh_checked_refinement_doubles_the_intervals_until_two_solves_agree(mo
     cots = {(24, 8): 0.30, (48, 16): 0.20, (96, 32): 0.1985, (192, 64): 0.1983}
     seen = []
 
-    def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
-        iv = options.phase_intervals("walk")
-        seen.append((iv, options.degree))
-        meta = {
-            "status": "optimal",
-            "gait": "walk",
-            "cot": cots[iv],
-            "stiffness": {"hip": 10.0},
-            "active_bounds": {"stiffness": {}},
-            "verification": {"resim_drift_local": 1e-6, "loop_gap": 1e-12},
-        }
-        return GaitResult(meta=meta, solution=None)
-
-    monkeypatch.setattr(refine, "solve_gait", fake_solve)
+    monkeypatch.setattr(refine, "solve_gait", _soft_walk_by_mesh(cots, seen, degree=True))
     request = refine.GaitRequest("walk", "soft", 0.4, 0.01)
     options = GaitOptions(degree=5)
     checked = Refinement(max_rounds=4, mesh_check=True)
@@ -387,3 +394,47 @@ def test_a_round_that_spends_the_time_budget_is_kept(monkeypatch):
     seen.clear()
     r = refine.solve_resolved(None, request, GaitOptions())
     assert seen == [(3, False), (5, True), (5, False)]
+
+
+def test_a_refinement_resumed_from_its_checkpoint_goes_on_as_the_interrupted_one(monkeypatch):
+    """Each converged round that another follows reaches on_round with the rounds so far; a
+    call resumed from such a round solves only the rounds after it and ends with the same
+    rounds as the uninterrupted call."""
+    import copy
+
+    import biped_opt.gaits.refine as refine
+
+    cots = {(24, 8): 0.30, (48, 16): 0.20, (96, 32): 0.1985}
+    seen = []
+
+    monkeypatch.setattr(refine, "solve_gait", _soft_walk_by_mesh(cots, seen))
+    request = refine.GaitRequest("walk", "soft", 0.4, 0.01)
+    checked = Refinement(max_rounds=4, mesh_check=True)
+    saved = []
+    full = refine.solve_resolved(
+        None,
+        request,
+        GaitOptions(degree=5),
+        refinement=checked,
+        on_round=lambda r: saved.append(copy.deepcopy(r)),
+    )
+    assert seen == [(24, 8), (48, 16), (96, 32)]
+    assert [len(s.meta["mesh_refinement"]) for s in saved] == [1, 2]  # the last round: no
+    seen.clear()
+    resumed = refine.solve_resolved(
+        None, request, GaitOptions(), refinement=checked, resume=saved[1]
+    )
+    assert seen == [(96, 32)]  # only the round after the checkpoint's
+    strip = [
+        {k: v for k, v in r.items() if k != "wall_time_s"} for r in full.meta["mesh_refinement"]
+    ]
+    again = [
+        {k: v for k, v in r.items() if k != "wall_time_s"} for r in resumed.meta["mesh_refinement"]
+    ]
+    assert again == strip
+    assert resumed.meta["mesh_independent"] and resumed.meta["resolved"]
+    # the checkpoint's round keeps its wall time
+    assert (
+        resumed.meta["mesh_refinement"][1]["wall_time_s"]
+        >= saved[1].meta["mesh_refinement"][1]["wall_time_s"]
+    )

@@ -336,16 +336,11 @@ def test_builtin_and_legacy_records(solved, tmp_path):
 def test_study_case_result_plays(solved, tmp_path):
     """A study writes results/<case id>/ through its payload format; play opens it."""
     from biped_opt.study.grid import Case
-    from biped_opt.study.runner import GAIT_PAYLOAD, StudySettings, solve_case
+    from biped_opt.study.runner import GAIT_PAYLOAD, solve_case
     from biped_opt.study.sweep import payload_path
+    from tests.pointfoot import pointfoot_study_settings
 
-    settings = StudySettings(
-        robot=str(POINTFOOT),
-        feet=("left=foot_a", "right=foot_b"),
-        pairs=("hip_a:hip_b", "knee_a:knee_b"),
-        intervals=(6, 3),
-        verify=False,
-    )
+    settings = pointfoot_study_settings(intervals=(6, 3), verify=False)
     case = Case("walk", "rigid", 0.4, 0.01, robot=str(POINTFOOT))
     _, result, _ = solved
     out = tmp_path / "study"

@@ -15,6 +15,7 @@ from biped_opt.errors import ProblemDefinitionError, ResultFileError
 from biped_opt.gaits.solve import GaitRequest, solve_gait
 from biped_opt.results import GaitResult
 from biped_opt.results.library import library_entries, nearest_result
+from tests.pointfoot import pointfoot_study_settings
 
 DATA = Path(__file__).parent / "data"
 POINTFOOT = DATA / "pointfoot_biped.urdf"
@@ -121,16 +122,6 @@ def test_solve_warm_starts_from_the_nearest_result_of_a_folder(robot, solved, tm
     assert "no converged walk result" in err and len(err.splitlines()) == 1
 
 
-def _study_settings():
-    from biped_opt.study import StudySettings
-
-    return StudySettings(
-        robot=str(POINTFOOT),
-        feet=("left=foot_a", "right=foot_b"),
-        pairs=("hip_a:hip_b", "knee_a:knee_b"),
-    )
-
-
 def test_a_study_case_without_a_warm_start_begins_at_the_library(solved, tmp_path, monkeypatch):
     """CaseSolver: the library's nearest gait first, the default guess after a failure or when
     the library holds no candidate; a case with a warm start does not look at the library."""
@@ -140,14 +131,14 @@ def test_a_study_case_without_a_warm_start_begins_at_the_library(solved, tmp_pat
 
     calls, statuses = [], []
 
-    def fake_solve(case, warm_start, settings):
+    def fake_solve(case, warm_start, settings, checkpoint=None):
         calls.append(warm_start)
         return CaseResult({"status": statuses.pop(0)})
 
     monkeypatch.setattr(gait_case, "solve_case", fake_solve)
     library = tmp_path / "library"
     _entry(library, "near", solved, speed=0.45)
-    solver = gait_case.CaseSolver(_study_settings(), library=str(library))
+    solver = gait_case.CaseSolver(pointfoot_study_settings(), library=str(library))
     case = Case("walk", "rigid", 0.42, 0.01, robot=str(POINTFOOT))
 
     statuses[:] = ["optimal"]
@@ -178,7 +169,7 @@ def test_a_study_case_without_a_warm_start_begins_at_the_library(solved, tmp_pat
     assert calls == [neighbour]
 
     with pytest.raises(ResultFileError, match="is not a folder"):
-        gait_case.CaseSolver(_study_settings(), library=str(tmp_path / "missing"))
+        gait_case.CaseSolver(pointfoot_study_settings(), library=str(tmp_path / "missing"))
 
 
 def test_study_command_warm_starts_from_a_library(solved, tmp_path):

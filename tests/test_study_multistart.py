@@ -600,7 +600,7 @@ def test_mesh_check_settings_reach_the_refinement(monkeypatch):
 
     seen = {}
 
-    def fake_resolved(robot, request, options, solver, warm_start=None, refinement=None):
+    def fake_resolved(robot, request, options, solver, warm_start=None, refinement=None, **kw):
         seen["refinement"] = refinement
         raise RuntimeError("stop here")
 

@@ -20,8 +20,11 @@ so an interrupted study (Ctrl-C, a killed job) loses nothing that had finished; 
 grid option (--quick, --gaits, --actuations, --speeds, --clearances), `biped-opt study --out
 DIR` resumes the cases of DIR/grid.json, every case the folder's runs were given.  Failed cases
 are not solved again unless --retry-failed is given (their old records then move to
-DIR/cases/retried/).  DIR keeps the solve settings of its first run (settings.json); resuming
-with other --intervals, --max-iter, --degree or robot options is refused.
+DIR/cases/retried/).  A case whose mesh refinement was cut short (a killed study, a solve that
+spent --case-time-limit) goes on from the last mesh it had solved (DIR/checkpoints/<case id>/),
+so hard cases finish over several runs.  DIR keeps the solve settings of its first run
+(settings.json); resuming with other --intervals, --max-iter, --degree or robot options is
+refused.
 
 Outputs in DIR:
   summary.csv        one row per case: status, CoT, stiffness per joint, K_zz, iterations, time

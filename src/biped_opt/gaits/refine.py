@@ -37,6 +37,7 @@ below :data:`MESH_COST_TOLERANCE` and :data:`MESH_STIFFNESS_TOLERANCE`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from biped_opt.gaits.builder import GaitOptions
@@ -170,6 +171,8 @@ def solve_resolved(
     solver: SolverOptions | None = None,
     warm_start: GaitResult | None = None,
     refinement: Refinement | None = None,
+    on_round: Callable[[GaitResult], None] | None = None,
+    resume: GaitResult | None = None,
 ) -> GaitResult:
     """Solve a gait and refine its mesh until the springs are resolved (module docstring).
 
@@ -181,6 +184,12 @@ def solve_resolved(
         warm_start: an earlier result seeding the first solve; when it was refined, the first
             solve uses its final mesh if that is finer than ``options``'.
         refinement: the refinement budget (default :class:`Refinement`).
+        on_round: called with each converged round's result (its ``meta["mesh_refinement"]``
+            holding the rounds so far) before the next round starts, e.g. to keep it as a
+            checkpoint.
+        resume: a result passed to ``on_round`` by an earlier, interrupted call with the same
+            arguments: the refinement goes on from its round (its mesh, its rounds so far)
+            instead of solving from ``warm_start``, as the interrupted call would have.
 
     Returns:
         The last result, verified, with ``meta["mesh_refinement"]``: one record per solve
@@ -191,12 +200,23 @@ def solve_resolved(
         cap, a drift within the limit and its loops closed (and, with ``mesh_check``, within
         the tolerances of the solve on half its intervals: ``meta["mesh_independent"]``).
     """
-    options = _start_mesh(options or GaitOptions(), warm_start, request.gait)
     refinement = refinement or Refinement()
     t0 = time.perf_counter()
-    result = solve_gait(robot, request, options, solver, warm_start=warm_start, verify=True)
-    history = []
     warm_failed = None  # status of this round's warm-started solve when it failed
+    if resume is not None:  # the rounds so far are the checkpoint's; its last one is re-judged
+        result, history = resume, [dict(r) for r in resume.meta["mesh_refinement"]]
+        last = history.pop()
+        options = replace(
+            options or GaitOptions(),
+            degree=int(last["degree"]),
+            intervals=tuple(int(n) for n in last["intervals"]),
+        )
+        t0 -= float(last.get("wall_time_s") or 0.0)  # the round keeps its own wall time
+        warm_failed = last.get("warm_start_failed")
+    else:
+        options = _start_mesh(options or GaitOptions(), warm_start, request.gait)
+        result = solve_gait(robot, request, options, solver, warm_start=warm_start, verify=True)
+        history = []
     for _ in range(int(refinement.max_rounds) + 1):
         reasons = _refine_reasons(result, options, refinement)
         history.append(_round_record(result, options, reasons, time.perf_counter() - t0))
@@ -208,6 +228,9 @@ def solve_resolved(
                 history[-1]["refine_because"] = reasons = [why]
         if not reasons or len(history) > refinement.max_rounds:
             break
+        if on_round is not None and result.success:
+            result.meta["mesh_refinement"] = [dict(r) for r in history]
+            on_round(result)
         if time_budget.remaining() == 0.0:  # the solves of a finer mesh would not start
             break
         # the degree first (also for the mesh check), then twice the intervals

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -38,6 +39,7 @@ from biped_opt.study.settings import StudySettings, load_study_robot
 from biped_opt.vocabulary import Actuation, is_converged
 
 __all__ = [
+    "CHECKPOINTS_DIR",
     "DRIFT_LIMIT",
     "GAIT_PAYLOAD",
     "RESULTS_DIR",
@@ -68,6 +70,7 @@ _RECORD_KEYS = (
     "half_period",
     "build_time_s",
     "warm_started",
+    "resumed_from_checkpoint",
 )
 _VERIFY_KEYS = (
     "resim_drift_local",
@@ -130,7 +133,43 @@ class ColdStart:
         return self.label
 
 
-def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = None) -> CaseResult:
+CHECKPOINTS_DIR = "checkpoints"
+"""Sub-folder of a study folder with the last converged refinement round of each unfinished
+case (``checkpoints/<case id>/``, a result folder)."""
+
+_WRITTEN_HERE: set[str] = set()
+"""Checkpoint folders written by this process: a solve resumes only from one an earlier run
+wrote (the cold retry after a failed warm start must not continue the failed solve)."""
+
+
+def _load_checkpoint(folder: Path) -> GaitResult | None:
+    """The checkpoint in ``folder`` (None when absent, written by this process, or damaged)."""
+    if str(folder) in _WRITTEN_HERE or not folder.is_dir():
+        return None
+    try:
+        result = GaitResult.load(folder)
+    except BipedOptError:  # a torn or damaged checkpoint: solve the case afresh
+        return None
+    rounds = result.meta.get("mesh_refinement")
+    return result if isinstance(rounds, list) and rounds and result.success else None
+
+
+def _save_checkpoint(result: GaitResult, folder: Path) -> None:
+    """Replace the checkpoint in ``folder`` with ``result`` (written beside it, then moved)."""
+    tmp = folder.with_name(f"{folder.name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    result.save(tmp)
+    shutil.rmtree(folder, ignore_errors=True)
+    os.replace(tmp, folder)
+    _WRITTEN_HERE.add(str(folder))
+
+
+def solve_case(
+    case: Case,
+    warm_start: Any,
+    settings: StudySettings | None = None,
+    checkpoint: str | os.PathLike | None = None,
+) -> CaseResult:
     """Solve one case of the study with :func:`biped_opt.gaits.solve.solve_gait`.
 
     Args:
@@ -139,6 +178,13 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
             default initial guess; soft gaits are then seeded by the rigid gait) or a
             :class:`ColdStart` (the default guess with its gait options changed).
         settings: solve settings (default :class:`StudySettings`).
+        checkpoint: a folder for the mesh refinement's checkpoint (refined solves only): each
+            converged round that another round follows is saved there, and a solve that finds
+            one written by an earlier run (an interrupted study, a case that spent its time
+            limit, solved again with ``--retry-failed``) goes on from that round instead of
+            starting from ``warm_start`` (the record's ``resumed_from_checkpoint`` gives the
+            round's mesh and the rounds before it).  The folder is removed when the case
+            converges.  None: no checkpoint.
 
     Returns:
         ``CaseResult(record, payload)``: the record of :func:`case_record` and the GaitResult
@@ -158,7 +204,27 @@ def solve_case(case: Case, warm_start: Any, settings: StudySettings | None = Non
             if settings.mesh_check
             else None
         )
-        result = solve_resolved(robot, request, options, solver, seed, refinement)
+        folder = None if checkpoint is None else Path(checkpoint)
+        resume = None if folder is None else _load_checkpoint(folder)
+        result = solve_resolved(
+            robot,
+            request,
+            options,
+            solver,
+            seed,
+            refinement,
+            on_round=None if folder is None else (lambda r: _save_checkpoint(r, folder)),
+            resume=resume,
+        )
+        if resume is not None:
+            rounds = resume.meta["mesh_refinement"]
+            result.meta["resumed_from_checkpoint"] = {
+                "intervals": rounds[-1]["intervals"],
+                "degree": rounds[-1]["degree"],
+                "rounds": len(rounds),
+            }
+        if folder is not None and result.success:
+            shutil.rmtree(folder, ignore_errors=True)
     else:
         result = solve_gait(
             robot, request, options, solver, warm_start=seed, verify=settings.verify
@@ -185,11 +251,14 @@ class CaseSolver:
             from the default guess when that solve fails; the record's ``library_start``
             names the gait (relative to the library), its status and whether the default start
             followed.  None: the default guess.  Not a setting of the folder.
+        checkpoints: the folder of the cases' refinement checkpoints (``checkpoint`` of
+            :func:`solve_case`: ``<checkpoints>/<case id>/``); None: no checkpoints.
     """
 
     settings: StudySettings = field(default_factory=StudySettings)
     time_limit: float | None = None
     library: str | None = None
+    checkpoints: str | None = None
 
     def __post_init__(self) -> None:
         check_seconds(self.time_limit)  # now, not in a worker
@@ -203,7 +272,10 @@ class CaseSolver:
         if warm_start is None and self.library is not None:
             return self._from_library(case)
         with time_budget(self.time_limit):
-            return solve_case(case, warm_start, self.settings)
+            return solve_case(case, warm_start, self.settings, self._checkpoint(case))
+
+    def _checkpoint(self, case: Case) -> Path | None:
+        return None if self.checkpoints is None else Path(self.checkpoints) / case.id
 
     def _from_library(self, case: Case) -> CaseResult:
         """A case without a warm start: from the library's nearest gait, then (when that fails
@@ -223,11 +295,11 @@ class CaseSolver:
         result = None
         if seed is not None:
             with time_budget(self.time_limit):
-                result = solve_case(case, seed, self.settings)
+                result = solve_case(case, seed, self.settings, self._checkpoint(case))
             start["status"] = result.record["status"]
         if result is None or not is_converged(result.record["status"]):
             with time_budget(self.time_limit):
-                result = solve_case(case, None, self.settings)
+                result = solve_case(case, None, self.settings, self._checkpoint(case))
             start["then_default_start"] = seed is not None
         result.record["library_start"] = start
         return result

@@ -13,6 +13,7 @@ import math
 import os
 import time
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ from biped_opt.study.case_files import case_path, failed_cases, finished_cases
 from biped_opt.study.conclusions import conclusions
 from biped_opt.study.files import atomic_write_bytes, read_record
 from biped_opt.study.gait_case import (
+    CHECKPOINTS_DIR,
     DRIFT_LIMIT,
     GAIT_PAYLOAD,
     RESULTS_DIR,
@@ -182,7 +184,7 @@ def run_study(
     if retry_failed:
         before -= len(failed_cases(out, cases))
     library = None if warm_start_library is None else str(warm_start_library)
-    solver = CaseSolver(settings, case_time_limit, library)
+    solver = CaseSolver(settings, case_time_limit, library, str(out / CHECKPOINTS_DIR))
     table: Table = run_sweep(
         cases,
         solver,
@@ -195,8 +197,13 @@ def run_study(
     )
     ms_run = None
     if multistart:
-        ms_run = run_multistart(
-            cases, solver, out, rounds=rounds, workers=workers, progress=progress
+        ms_run = run_multistart(  # each start is solved afresh: no checkpoints
+            cases,
+            replace(solver, checkpoints=None),
+            out,
+            rounds=rounds,
+            workers=workers,
+            progress=progress,
         )
         table = Table.from_case_files(out, cases)
     extra = {"solved_this_run": len(cases) - before}
