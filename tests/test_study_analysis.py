@@ -406,8 +406,8 @@ def test_mesh_independence_reaches_the_table_and_the_report(tmp_path):
     table = Table.from_csv(tmp_path / "summary.csv")
     assert [r["mesh_independent"] for r in table.rows] == [None, True, False, None]
     text = "\n".join(_headline_section({"cases": 4, "converged": 4}, table))
-    assert "| walk | soft | 3 | 3 | 0 | 3 | 1 of 2 checked |" in text
-    assert "| walk | rigid | 1 | 1 | 0 | 1 | not checked |" in text
+    assert "| walk | soft | 3 | 3 | 0 | 3 | 1 of 2 (1 without a verdict) |" in text
+    assert "| walk | rigid | 1 | 1 | 0 | 1 | — |" in text
 
 
 def test_lowest_common_speed_skips_cases_that_fail_verification():

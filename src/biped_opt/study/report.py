@@ -255,7 +255,8 @@ def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
         "",
         f"**Converged: {n_ok} of {n} cases ({pct(n_ok / n if n else None)}); the numbers and "
         f"curves use the {n_used} of them that pass the re-simulation checks (drift <= "
-        f"{DRIFT_LIMIT:g}, loop gap <= {LOOP_GAP_LIMIT:g} m).**",
+        f"{DRIFT_LIMIT:g}, loop gap <= {LOOP_GAP_LIMIT:g} m).**  Mesh-independent: the cases "
+        "whose mesh check passed, of those with a verdict (solved with the mesh check).",
         "",
         "| gait | actuation | cases | converged | of them acceptable | used | mesh-independent |",
         "| --- | --- | --- | --- | --- | --- | --- |",
@@ -267,12 +268,13 @@ def _headline_section(study: Mapping[str, Any], table: Table) -> Lines:
                 ok = sum(1 for r in rows if is_converged(r["status"]))
                 used = sum(1 for r in rows if usable(r))
                 acc = sum(1 for r in rows if r["status"] == Status.ACCEPTABLE)
+                # a case solved without the mesh check, or a record that predates the
+                # verdict, has none
                 checked = [r for r in rows if r.get("mesh_independent") is not None]
-                independent = (
-                    f"{sum(1 for r in checked if r['mesh_independent'])} of {len(checked)} checked"
-                    if checked
-                    else "not checked"
-                )
+                yes = sum(1 for r in checked if r["mesh_independent"])
+                independent = f"{yes} of {len(checked)}" if checked else "—"
+                if checked and len(checked) < len(rows):
+                    independent += f" ({len(rows) - len(checked)} without a verdict)"
                 lines.append(f"| {g} | {a} | {len(rows)} | {ok} | {acc} | {used} | {independent} |")
     saving = study.get("walk_saving") or []
     if saving:
