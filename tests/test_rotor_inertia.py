@@ -142,8 +142,40 @@ def test_bad_rotor_model_is_named(robot):
         ("velocity_limit", -3.0, "> 0"),
         ("min_phase_fraction", 0.0, "(0, 0.5)"),
         ("min_phase_fraction", 0.5, "(0, 0.5)"),
+        ("resolution", 0.0, "resolution must lie in (0, 1)"),
+        ("resolution", 1.5, "resolution must lie in (0, 1)"),
     ],
 )
 def test_bad_limits_are_named(field, value, words):
     with pytest.raises(ProblemDefinitionError, match=re.escape(words)):
         GaitOptions(**{field: value})
+
+
+def test_the_spring_resolution_option_reaches_the_stiffness_cap(robot, capsys):
+    """--spring-resolution: parsed (a number or none), refused out of (0, 1), and a looser
+    error raises the stiffness cap of the problem."""
+    import argparse
+
+    from biped_opt.commands._options import add_model_arguments, model_options_from_args
+    from biped_opt.gaits.builder import build_gait
+
+    parser = argparse.ArgumentParser()
+    add_model_arguments(parser)
+    assert model_options_from_args(parser.parse_args([]))["resolution"] == 1e-3
+    assert (
+        model_options_from_args(parser.parse_args(["--spring-resolution", "none"]))["resolution"]
+        is None
+    )
+    for bad in ("0", "1", "x"):
+        with pytest.raises(SystemExit):
+            parser.parse_args(["--spring-resolution", bad])
+    assert "relative error in (0, 1) or 'none'" in capsys.readouterr().err
+
+    def cap(resolution):
+        gp = build_gait(robot, "run", "soft", 0.4, 0.01, GaitOptions(resolution=resolution))
+        (k,) = [p for p in gp.problem.parameters if p.name == "stiffness"]
+        return np.asarray(k.arrays()[1], dtype=float)
+
+    tight, loose, none = cap(1e-3), cap(1e-2), cap(None)
+    assert np.all(loose > 2.0 * tight) and np.all(none >= loose)
+    assert np.allclose(none, GaitOptions().stiffness_bounds[1])

@@ -73,8 +73,8 @@ def add_discretisation_arguments(
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the modelling choices the paper leaves open: ``--rotor-inertia``,
-    ``--velocity-limit``, ``--min-phase-fraction`` and ``--foot-length-scale`` (see
-    :class:`GaitOptions`)."""
+    ``--velocity-limit``, ``--min-phase-fraction``, ``--foot-length-scale`` and
+    ``--spring-resolution`` (see :class:`GaitOptions`)."""
     parser.add_argument(
         "--rotor-inertia",
         choices=[r.value for r in RotorInertia],
@@ -107,6 +107,31 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         "range and the clearance points scale with it, mass and inertia do not (default 1: "
         "the URDF's feet)",
     )
+    parser.add_argument(
+        "--spring-resolution",
+        type=_resolution,
+        default=GaitOptions.resolution,
+        metavar="TOL",
+        help="soft actuation: the stiffness is capped so that the fastest spring mode is "
+        "advanced with a relative error <= TOL per collocation interval, in (0, 1), or none "
+        f"(default {GaitOptions.resolution:g}; the paper gives none; a looser TOL raises the "
+        "cap, the re-simulation and --refine still judge the result)",
+    )
+
+
+def _resolution(text: str) -> float | None:
+    """``--spring-resolution``: a number in (0, 1), or ``none``."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (0.0 < value < 1.0):
+        raise argparse.ArgumentTypeError(
+            f"expected a relative error in (0, 1) or 'none' (no stiffness cap), got {text!r}"
+        )
+    return value
 
 
 def model_options_from_args(args: argparse.Namespace) -> dict:
@@ -116,6 +141,7 @@ def model_options_from_args(args: argparse.Namespace) -> dict:
         "velocity_limit": args.velocity_limit,
         "min_phase_fraction": args.min_phase_fraction,
         "foot_length_scale": args.foot_length_scale,
+        "resolution": args.spring_resolution,
     }
 
 

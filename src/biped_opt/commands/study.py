@@ -60,12 +60,14 @@ rotor inertia as joint armature), velocity-6 and velocity-15 (joint and motor sp
 rad/s instead of the URDF's 10), phase-0.02 (minimum phase fraction 0.02 instead of 0.08),
 foot-0.8 and foot-1.2 (heel and toe offsets of the feet scaled by 0.8 / 1.2), lever-0.8 and
 lever-1.25 (the ankle four-bar's foot lever scaled by 0.8 / 1.25: a 1.25:1 / 0.8:1 foot-to-crank
-rate instead of the parallelogram's 1:1).  Each variant is
+rate instead of the parallelogram's 1:1), springs-1e-2 (the stiffness cap from a spring-mode
+error of 1e-2 per collocation interval instead of 1e-3).  Each variant is
 an ordinary study in DIR/variants/<name>/ (resumable the same way); DIR/SENSITIVITY.md and
 DIR/sensitivity.json hold one row per variant with the headline numbers (v_wr rigid/soft, v_RS,
 max walking saving, converged running speeds).  Reduce the grid with --gaits, --actuations,
 --speeds, --clearances; --rotor-inertia, --velocity-limit, --min-phase-fraction,
---foot-length-scale and --loop-lever-scale must stay at their defaults (the variants set them).
+--foot-length-scale, --loop-lever-scale and --spring-resolution must stay at their defaults (the
+variants set them).
 
 The exit status is 0 when the study ran (whatever the cases' statuses), 130 on Ctrl-C.
 

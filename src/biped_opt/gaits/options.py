@@ -29,7 +29,10 @@ class GaitOptions:
             scheme's stability function [-]; it caps the stiffness bounds so that omega_max h stays
             below :meth:`DirectCollocation.resolved_step` (None: no cap).  Unresolved spring modes
             let the optimiser exploit the discretisation error: the solution then satisfies the
-            collocation equations but not the dynamics between the points.
+            collocation equations but not the dynamics between the points.  The paper states
+            no such bound; 1e-3 is ours (``--spring-resolution``).  A looser value raises the
+            caps (1e-2: 2.4 times at degree 3) and leaves the judgement to the re-simulation
+            and the mesh check.
         clearance_window: normalised time window of the swing phase in which the swing foot must
             stay at least f_h above the ground (eq. (11) vi) [-].
         min_phase_fraction: smallest fraction of T_h a phase may last [-], in (0, 0.5).  The
@@ -84,6 +87,12 @@ class GaitOptions:
         if not (0.0 < f < 0.5):
             raise ProblemDefinitionError(
                 f"min_phase_fraction must lie in (0, 0.5) (a fraction of T_h); got {f}"
+            )
+        r = self.resolution
+        if r is not None and not (0.0 < float(r) < 1.0):
+            raise ProblemDefinitionError(
+                f"resolution must lie in (0, 1) (a relative error per interval; None: no "
+                f"stiffness cap); got {r}"
             )
 
     def phase_intervals(self, gait: Gait | str | GaitSchedule) -> tuple[int, ...]:

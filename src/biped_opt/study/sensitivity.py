@@ -8,7 +8,9 @@ URDF: 10 rad/s), the shortest phase (``min_phase_fraction``, 0.08 of the half pe
 length of the feet (``foot_length_scale``: the heel and toe offsets, i.e. the centre-of-pressure
 range and the clearance points, scaled; the foot's inertia unchanged) and the ankle four-bar's
 transmission ratio (``loop_lever_scale``: the foot lever scaled, SoftLegs' 1:1 parallelogram
-becoming a 1:s transmission; :mod:`biped_opt.model.loop_levers`).
+becoming a 1:s transmission; :mod:`biped_opt.model.loop_levers`) and the spring-mode error
+that caps the stiffness on a mesh (``resolution``, 1e-3 per collocation interval;
+:attr:`~biped_opt.gaits.options.GaitOptions.resolution`).
 
 :data:`VARIANTS` lists named variants, each a set of :class:`StudySettings` field overrides that
 changes one choice from the default.  :func:`run_sensitivity` solves the same grid once per
@@ -60,6 +62,7 @@ VARIED_FIELDS = (
     "min_phase_fraction",
     "foot_length_scale",
     "loop_lever_scale",
+    "resolution",
 )
 
 
@@ -106,6 +109,11 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("lever-0.8", "ankle four-bar foot lever 0.8 times as long", {"loop_lever_scale": 0.8}),
     Variant(
         "lever-1.25", "ankle four-bar foot lever 1.25 times as long", {"loop_lever_scale": 1.25}
+    ),
+    Variant(
+        "springs-1e-2",
+        "stiffness cap from a spring-mode error of 1e-2 per interval instead of 1e-3",
+        {"resolution": 1e-2},
     ),
 )
 """The variants, default first; each other one changes one choice of the default."""

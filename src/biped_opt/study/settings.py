@@ -42,7 +42,7 @@ class StudySettings:
         backend: symbolic multibody backend (:class:`~biped_opt.vocabulary.Backend`; a string
             value is parsed).
         verify: re-simulate each converged gait with numeric Pinocchio.
-        rotor_inertia, velocity_limit, min_phase_fraction, foot_length_scale: the
+        rotor_inertia, velocity_limit, min_phase_fraction, foot_length_scale, resolution: the
             :class:`GaitOptions` modelling
             choices of the same names (``rotor_inertia``: a
             :class:`~biped_opt.vocabulary.RotorInertia` or its string value).
@@ -71,6 +71,7 @@ class StudySettings:
     velocity_limit: float | None = None
     min_phase_fraction: float = 0.08
     foot_length_scale: float = 1.0
+    resolution: float | None = 1e-3
     refine: bool = True
     mesh_check: bool = False
 
@@ -111,6 +112,7 @@ class StudySettings:
             velocity_limit=self.velocity_limit,
             min_phase_fraction=self.min_phase_fraction,
             foot_length_scale=self.foot_length_scale,
+            resolution=self.resolution,
         )
 
     def to_dict(self) -> dict[str, Any]:
