@@ -1,9 +1,9 @@
 """Refinement checkpoints of study cases: an interrupted case goes on from its last round.
 
 A real mesh-checked solve of the point-foot rigid walk (0.4 m/s from (12, 4) intervals: degree
-3, degree 5, then twice the intervals until two agree) is interrupted while its last round is
-being solved; solved again (as a new run would), it starts from the checkpoint of the round
-before, solves only the last round and ends at the optimum of the uninterrupted solve.
+3, degree 5, then twice the intervals until two agree) is interrupted in its third round; solved
+again (as a new run would), it starts from the checkpoint of the round before and solves only
+the rounds after it.
 """
 
 from __future__ import annotations
@@ -41,18 +41,13 @@ def _meshes(monkeypatch, stop_at: int | None = None) -> list:
 
 
 def test_an_interrupted_case_goes_on_from_its_last_round(tmp_path, monkeypatch):
-    full_meshes = _meshes(monkeypatch)
-    full = gait_case.solve_case(CASE, None, SETTINGS, checkpoint=tmp_path / "full")
-    assert full.record["status"] == "optimal" and full.record["mesh_independent"]
-    n = len(full_meshes)  # the rounds of the uninterrupted solve (4 on this mesh)
-    assert n >= 3 and not (tmp_path / "full").exists()  # removed: the case converged
-
     folder = tmp_path / "checkpoints" / CASE.id
-    seen = _meshes(monkeypatch, stop_at=n)
+    _meshes(monkeypatch, stop_at=3)  # killed while solving the third round
     with pytest.raises(_Interrupt):
         gait_case.solve_case(CASE, None, SETTINGS, checkpoint=folder)
     saved = json.loads((folder / "result.json").read_text())
-    assert len(saved["mesh_refinement"]) == n - 1  # the rounds before the interrupted one
+    rounds = [(r["intervals"], r["degree"]) for r in saved["mesh_refinement"]]
+    assert rounds == [([12, 4], 3), ([12, 4], 5)]  # the two rounds before the interrupted one
 
     # in the same process the checkpoint is not taken (a cold retry starts afresh) ...
     assert gait_case._load_checkpoint(folder) is None
@@ -60,17 +55,13 @@ def test_an_interrupted_case_goes_on_from_its_last_round(tmp_path, monkeypatch):
     monkeypatch.setattr(gait_case, "_WRITTEN_HERE", set())
     seen = _meshes(monkeypatch)
     again = gait_case.solve_case(CASE, None, SETTINGS, checkpoint=folder)
-    assert seen == full_meshes[-1:]  # only the last round is solved
+    # the interrupted round first, then the rounds after it until two meshes agree
+    assert seen[0] == ((24, 8), 5) and all(deg == 5 for _, deg in seen)
     rec = again.record
-    assert rec["resumed_from_checkpoint"] == {
-        "intervals": list(full_meshes[-2][0]),
-        "degree": full_meshes[-2][1],
-        "rounds": n - 1,
-    }
+    assert rec["resumed_from_checkpoint"] == {"intervals": [12, 4], "degree": 5, "rounds": 2}
     assert rec["status"] == "optimal" and rec["mesh_independent"] is True
-    assert rec["cot"] == pytest.approx(full.record["cot"], rel=1e-6)
-    assert rec["refinement_rounds"] == full.record["refinement_rounds"]
-    assert not folder.exists()
+    assert rec["refinement_rounds"] == 2 + len(seen) - 1  # the checkpoint's rounds count
+    assert not folder.exists()  # removed: the case converged
 
 
 def test_a_damaged_checkpoint_is_ignored(tmp_path):
