@@ -169,6 +169,13 @@ def test_default_soft_walk_converges_and_is_dynamically_consistent(soft_walk_def
     r = soft_walk_default
     assert (r.meta["gait"], r.meta["actuation"], r.meta["speed"]) == ("walk", "soft", 0.4)
     assert r.success, (r.status, r.meta["stages"])
+    # the modelling choices the paper leaves open are written down with the gait
+    assert r.meta["model"] == {
+        "rotor_inertia": "link",
+        "velocity_limit": None,
+        "min_phase_fraction": 0.08,
+        "spring_resolution": 1e-3,
+    }
     v = r.meta["verification"]
     # re-simulated with numeric Pinocchio interval by interval: the springs' modes are resolved
     assert v["resim_drift_local"] < CONSISTENT_DRIFT

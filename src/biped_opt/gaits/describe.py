@@ -64,6 +64,7 @@ def describe_solution(gp: GaitProblem, solution: Solution) -> dict:
             "rotor_inertia": gp.options.rotor_inertia.value,
             "velocity_limit": gp.options.velocity_limit,
             "min_phase_fraction": float(gp.options.min_phase_fraction),
+            "spring_resolution": gp.options.resolution,
         },
         "active_bounds": active_bounds(gp, solution),
     }
