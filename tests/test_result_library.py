@@ -87,6 +87,20 @@ def test_unreadable_and_foreign_results_are_left_out(robot, solved, tmp_path):
     assert len(library_entries(tmp_path)) == 2  # without a robot, the layout is not checked
 
 
+def test_a_folder_of_links_is_a_library(robot, solved, tmp_path):
+    """Symbolic links to result folders count (each real folder once, loops ignored)."""
+    store = tmp_path / "store"
+    _entry(store, "near", solved, speed=0.45)
+    _entry(store, "far", solved, speed=0.2)
+    library = tmp_path / "library"
+    library.mkdir()
+    (library / "chosen").symlink_to(store / "far", target_is_directory=True)
+    (library / "again").symlink_to(store / "far", target_is_directory=True)
+    (library / "loop").symlink_to(library, target_is_directory=True)
+    assert [e.folder.name for e in library_entries(library, robot)] == ["again"]
+    assert _pick(library, robot) == "again"  # "near" is not linked
+
+
 def test_no_candidate_and_not_a_folder_are_clear_errors(robot, solved, tmp_path):
     _entry(tmp_path, "walk", solved)
     with pytest.raises(ResultFileError, match=r"no converged run result .*holds 1 .*walk rigid"):
@@ -161,6 +175,7 @@ def test_a_study_case_without_a_warm_start_begins_at_the_library(solved, tmp_pat
     assert calls == [None]
     assert record["library_start"]["result"] is None
     assert "no converged run result" in record["library_start"]["reason"]
+    assert str(tmp_path) not in record["library_start"]["reason"]  # no machine path
 
     calls.clear()
     statuses[:] = ["optimal"]

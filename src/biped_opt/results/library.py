@@ -1,8 +1,9 @@
 """A folder of solved gaits as a library of warm starts.
 
-Any folder that holds result folders (at any depth) is a library: a study folder (its
-``results/<case id>/`` and the multi-start's ``starts/`` folders, its sensitivity variants), a
-folder of ``biped-opt solve`` outputs, or a single result folder.  :func:`nearest_result` picks
+Any folder that holds result folders (at any depth, through symbolic links too) is a library:
+a study folder (its ``results/<case id>/`` and the multi-start's ``starts/`` folders, its
+sensitivity variants), a folder of ``biped-opt solve`` outputs or of links to chosen results, or
+a single result folder.  :func:`nearest_result` picks
 the gait a new solve should start from; only ``result.json`` files are read to choose it.
 
 The choice, in order of precedence:
@@ -21,6 +22,7 @@ The choice, in order of precedence:
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -87,13 +89,29 @@ def library_entries(root: str | Path, robot: Robot | None = None) -> list[Librar
             "(a study folder, a folder of `biped-opt solve` outputs)"
         )
     entries = []
-    for path in sorted(root.rglob(RESULT_JSON)):
+    for path in sorted(_result_files(root)):
         if not (path.parent / RESULT_NPZ).is_file():
             continue
         entry = _entry(path, robot)
         if entry is not None:
             entries.append(entry)
     return entries
+
+
+def _result_files(root: Path) -> list[Path]:
+    """Every ``result.json`` under ``root``, symbolic links to folders followed (a library may
+    be a folder of links to the results it should offer), each real folder once."""
+    found, seen = [], set()
+    for folder, dirs, files in os.walk(root, followlinks=True):
+        real = os.path.realpath(folder)
+        if real in seen:  # a link back up the tree, or a second link to the same folder
+            dirs.clear()
+            continue
+        seen.add(real)
+        dirs.sort()  # the first of several links to one folder is the first by name
+        if RESULT_JSON in files:
+            found.append(Path(folder) / RESULT_JSON)
+    return found
 
 
 def nearest_result(

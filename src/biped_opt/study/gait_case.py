@@ -288,7 +288,8 @@ class CaseSolver:
             )
             seed = GaitResult.load(entry.folder)
         except BipedOptError as exc:  # nothing usable: the default guess
-            start = {"library": root.name, "result": None, "reason": str(exc)}
+            reason = str(exc).replace(str(root), root.name)  # no machine path in the record
+            start = {"library": root.name, "result": None, "reason": reason}
             seed = None
         else:
             start = {"library": root.name, "result": entry.folder.relative_to(root).as_posix()}
