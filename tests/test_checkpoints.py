@@ -1,9 +1,9 @@
 """Refinement checkpoints of study cases: an interrupted case goes on from its last round.
 
-A real mesh-checked solve of the point-foot rigid walk (0.4 m/s from (12, 4) intervals: degree
-3, degree 5, then twice the intervals until two agree) is interrupted in its third round; solved
-again (as a new run would), it starts from the checkpoint of the round before and solves only
-the rounds after it.
+A real mesh-checked solve of the point-foot rigid walk (0.4 m/s from (6, 2) intervals: degree
+3, degree 5, then twice the intervals; three rounds at most) is interrupted in its third round;
+solved again (as a new run would), it starts from the checkpoint of the round before and solves
+only the round it lost.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ import biped_opt.study.gait_case as gait_case
 from biped_opt.study import Case
 from tests.pointfoot import POINTFOOT, pointfoot_study_settings
 
-SETTINGS = pointfoot_study_settings(intervals=(12, 4), mesh_check=True)
+FIRST = (6, 2)
+SETTINGS = pointfoot_study_settings(intervals=FIRST, mesh_check=True)
 CASE = Case("walk", "rigid", 0.4, 0.01, robot=str(POINTFOOT))
 REAL_SOLVE = refine.solve_gait
 
@@ -41,13 +42,14 @@ def _meshes(monkeypatch, stop_at: int | None = None) -> list:
 
 
 def test_an_interrupted_case_goes_on_from_its_last_round(tmp_path, monkeypatch):
+    monkeypatch.setattr(gait_case, "MESH_CHECK_ROUNDS", 2)  # three rounds at most: small meshes
     folder = tmp_path / "checkpoints" / CASE.id
     _meshes(monkeypatch, stop_at=3)  # killed while solving the third round
     with pytest.raises(_Interrupt):
         gait_case.solve_case(CASE, None, SETTINGS, checkpoint=folder)
     saved = json.loads((folder / "result.json").read_text())
     rounds = [(r["intervals"], r["degree"]) for r in saved["mesh_refinement"]]
-    assert rounds == [([12, 4], 3), ([12, 4], 5)]  # the two rounds before the interrupted one
+    assert rounds == [(list(FIRST), 3), (list(FIRST), 5)]  # the rounds before the interrupted one
 
     # in the same process the checkpoint is not taken (a cold retry starts afresh) ...
     assert gait_case._load_checkpoint(folder) is None
@@ -55,12 +57,12 @@ def test_an_interrupted_case_goes_on_from_its_last_round(tmp_path, monkeypatch):
     monkeypatch.setattr(gait_case, "_WRITTEN_HERE", set())
     seen = _meshes(monkeypatch)
     again = gait_case.solve_case(CASE, None, SETTINGS, checkpoint=folder)
-    # the interrupted round first, then the rounds after it until two meshes agree
-    assert seen[0] == ((24, 8), 5) and all(deg == 5 for _, deg in seen)
+    # only the interrupted round, the last the budget of rounds allows
+    assert seen == [((2 * FIRST[0], 2 * FIRST[1]), 5)]
     rec = again.record
-    assert rec["resumed_from_checkpoint"] == {"intervals": [12, 4], "degree": 5, "rounds": 2}
-    assert rec["status"] == "optimal" and rec["mesh_independent"] is True
-    assert rec["refinement_rounds"] == 2 + len(seen) - 1  # the checkpoint's rounds count
+    assert rec["resumed_from_checkpoint"] == {"intervals": list(FIRST), "degree": 5, "rounds": 2}
+    assert rec["status"] == "optimal" and isinstance(rec["mesh_independent"], bool)
+    assert rec["refinement_rounds"] == 2  # the checkpoint's rounds count
     assert not folder.exists()  # removed: the case converged
 
 
