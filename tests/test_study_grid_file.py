@@ -32,7 +32,8 @@ def test_a_folder_without_the_file_has_no_grid(tmp_path):
         ("{not json", "not readable JSON"),
         (json.dumps({"cases": []}), "no 'cases' list"),
         (json.dumps([1, 2]), "no 'cases' list"),
-        (json.dumps({"cases": [{"gait": "walk"}]}), "entry 0 .* needs the keys"),
+        (json.dumps({"cases": [{"gait": "walk"}]}), "entry 0 is not a valid case: .*'actuation'"),
+        (json.dumps({"cases": [3]}), "entry 0 is 3, not a case mapping"),
         (
             json.dumps(
                 {

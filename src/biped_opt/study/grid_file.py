@@ -22,22 +22,12 @@ from biped_opt.study.grid import Case
 __all__ = ["GRID_FILE", "read_grid_file", "write_grid_file"]
 
 GRID_FILE = "grid.json"
-_FIELDS = ("gait", "actuation", "speed", "clearance", "robot")
 
 
 def write_grid_file(out_dir: str | os.PathLike, cases: Iterable[Case]) -> Path:
-    """Write ``out_dir/grid.json``: one entry (gait, actuation, speed [m/s], clearance [m],
-    robot) per case, in the given order.  Returns its path."""
-    rows = [
-        {
-            "gait": c.gait.value,
-            "actuation": c.actuation.value,
-            "speed": c.speed,
-            "clearance": c.clearance,
-            "robot": c.robot,
-        }
-        for c in dict.fromkeys(cases)
-    ]
+    """Write ``out_dir/grid.json``: each case once (:meth:`Case.to_dict`: gait, actuation,
+    speed [m/s], clearance [m], robot), in the given order.  Returns its path."""
+    rows = [c.to_dict() for c in dict.fromkeys(cases)]
     path = Path(out_dir) / GRID_FILE
     atomic_write_bytes(path, (json.dumps({"cases": rows}, indent=1) + "\n").encode())
     return path
@@ -65,12 +55,10 @@ def read_grid_file(out_dir: str | os.PathLike) -> list[Case] | None:
         raise ResultFileError(f"{path} has no 'cases' list; expected {{'cases': [{{...}}]}}")
     cases = []
     for k, row in enumerate(rows):
-        if not isinstance(row, dict) or any(f not in row for f in _FIELDS):
-            raise ResultFileError(
-                f"{path}: entry {k} is {row!r}; each entry needs the keys {list(_FIELDS)}"
-            )
+        if not isinstance(row, dict):
+            raise ResultFileError(f"{path}: entry {k} is {row!r}, not a case mapping")
         try:
-            cases.append(Case(**{f: row[f] for f in _FIELDS}))
+            cases.append(Case.from_dict(row))
         except (TypeError, ValueError, BipedOptError) as exc:
             raise ResultFileError(f"{path}: entry {k} is not a valid case: {exc}") from None
     return cases

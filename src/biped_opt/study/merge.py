@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_opt.errors import ProblemDefinitionError, ResultFileError
+from biped_opt.results.files import read_json
 from biped_opt.study.analysis import usable
 from biped_opt.study.case_files import CASES_DIR, case_path, write_record
 from biped_opt.study.files import atomic_write_bytes, read_record
@@ -197,10 +198,10 @@ def _mesh_verdict(result_json: Path) -> dict[str, bool]:
     """``{"mesh_independent": bool}`` from a saved gait's ``result.json`` when it holds the
     verdict of a mesh check, else ``{}``."""
     try:
-        meta = json.loads(result_json.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        meta = read_json(result_json)
+    except ResultFileError:
         return {}
-    verdict = meta.get("mesh_independent") if isinstance(meta, dict) else None
+    verdict = meta.get("mesh_independent")
     return {"mesh_independent": verdict} if isinstance(verdict, bool) else {}
 
 

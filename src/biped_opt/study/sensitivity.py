@@ -98,7 +98,9 @@ class Variant:
 
 VARIANTS: tuple[Variant, ...] = (
     Variant(
-        "default", "link rotor model, URDF speed limit (SoftLegs 10 rad/s), phase 0.08, URDF feet"
+        "default",
+        "link rotor model, URDF speed limit (SoftLegs 10 rad/s), phase 0.08, URDF feet, "
+        "spring error 1e-3",
     ),
     Variant("armature", "rigid rotor inertia as joint armature", {"rotor_inertia": "armature"}),
     Variant("velocity-6", "joint and motor speed limit 6 rad/s", {"velocity_limit": 6.0}),

@@ -71,7 +71,7 @@ class StudySettings:
     velocity_limit: float | None = None
     min_phase_fraction: float = 0.08
     foot_length_scale: float = 1.0
-    resolution: float | None = 1e-3
+    resolution: float | None = GaitOptions.resolution
     refine: bool = True
     mesh_check: bool = False
 
