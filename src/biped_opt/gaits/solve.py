@@ -30,6 +30,7 @@ from biped_opt.vocabulary import Actuation, Gait
 __all__ = [
     "ADAPTIVE_ATTEMPT_ITERATIONS",
     "DEFAULT_SOLVER",
+    "PRIMAL_START_BOUND_PUSH",
     "RETRY_ALPHA_FOR_Y",
     "SWITCH_STEP_ITERATIONS",
     "GaitRequest",
@@ -80,6 +81,17 @@ watchdog steps, its objective within 0.03 % from iteration 60 to its cap of 600;
 it at iteration 215 and the retry gives the same gait as before.  The retry itself must not
 carry the rule: it reaches the acceptable level after 201 iterations with its objective within
 0.1 % for more than 150 of them."""
+
+PRIMAL_START_BOUND_PUSH = 1e-8
+"""IPOPT's bound push (:attr:`~biped_opt.ocp.SolverOptions.bound_push`) of the first stage of a
+gait started from a solution of the same actuation without usable duals (another mesh: a
+refinement round, a library gait, a neighbour on another mesh), unless the solver options set
+one.  IPOPT's default, 1e-2, moves such a start off the bounds it sits on, a clearance row of
+0.01 m by 0.01 m, and can move the solve to another local optimum: the rigid walk at 0.15 m/s,
+f_h 0.01 m, solved on (48, 16) intervals at degree 5 from its (24, 8) optimum (CoT 0.1011) ends
+at 0.1222 in 48 iterations with the default push and at 0.1007 in 26 with 1e-8 (mu_init 1e-4
+alone: 0.1222 again).  Starts without a solution (the default guess, a lifted rigid gait) keep
+IPOPT's default."""
 
 ADAPTIVE_ATTEMPT_ITERATIONS = 600
 """Iteration cap of a stage's first attempt with the adaptive barrier strategy when a monotone
@@ -165,6 +177,7 @@ def staged_solve(
     warm_start: Solution | None = None,
     stages: list | None = None,
     max_switch_steps: int = 6,
+    start_push: float | None = None,
 ) -> Solution:
     """Solve a gait NLP in stages that IPOPT handles well, then optimise the switching time
     (:func:`biped_opt.ocp.staged.staged_solve`; without ``warm_start`` a soft gait's stiffness
@@ -182,6 +195,8 @@ def staged_solve(
         warm_start: a solution of the same layout (primal and dual warm start).
         stages: a list that receives one record per IPOPT call.
         max_switch_steps: largest number of outer t_s steps.
+        start_push: IPOPT's bound push of the first stage started from ``initial_guess``
+            (:func:`biped_opt.ocp.staged.staged_solve`; None: the solver's).
 
     Returns:
         The final :class:`Solution`, with ``iterations`` and timings summed over the stages.
@@ -195,6 +210,7 @@ def staged_solve(
         fix_parameters=(STIFFNESS,) if cold_soft else (),
         stages=stages,
         settings=_settings(max_switch_steps, gp.stride.gait, solver.first_solver),
+        start_push=start_push,
     )
 
 
@@ -230,9 +246,12 @@ def solve(
     solver = solver or DEFAULT_SOLVER
     seed = warm_start.solution if isinstance(warm_start, GaitResult) else warm_start
     warm_started = seed is not None
+    own = seed
     if seed is not None:  # a result of the other actuation is lifted into this one's states
         # None: written into problem.nlp.guess (same mesh)
         seed = lift_across_actuations(problem, seed)
+    # a solution of this actuation (another mesh, no duals) is started where it is
+    push = PRIMAL_START_BOUND_PUSH if seed is not None and seed is own else None
     homotopy = None
     stages: list[dict] = []
     if not warm_started and problem.actuation is Actuation.SOFT:
@@ -242,7 +261,7 @@ def solve(
         # same layout (a neighbouring speed or clearance): primal and dual warm start
         solution = staged_solve(problem, solver, warm_start=seed, stages=stages)
     else:
-        solution = staged_solve(problem, solver, initial_guess=seed, stages=stages)
+        solution = staged_solve(problem, solver, initial_guess=seed, stages=stages, start_push=push)
     meta = describe_solution(problem, solution)
     meta["robot_record"] = robot_record(problem.robot)
     meta["build_time_s"] = problem.build_time_s

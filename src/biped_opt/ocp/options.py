@@ -106,6 +106,13 @@ class SolverOptions:
     warm_start_mu_init: float = 1e-6
     warm_start_bound_push: float = 1e-9
     warm_start_mult_bound_push: float = 1e-9
+    bound_push: float | None = None
+    """How far IPOPT moves a start without dual values into the interior of its bounds (its
+    ``bound_push``, ``bound_frac`` and the slack variants, relative to max(1, |bound|)) [-].
+    None: IPOPT's default, 1e-2.  A start that is a solution of a neighbouring problem (another
+    mesh) is best pushed very little: at 1e-2 a clearance row of 0.01 m gets a slack of 0.01 m,
+    which can move the solve to another local optimum (:data:`biped_opt.gaits.solve.
+    PRIMAL_START_BOUND_PUSH`)."""
     max_wall_time: float | None = None
     expand: bool = True
     derivatives: Literal["elements", "expanded"] | None = None
@@ -148,6 +155,11 @@ class SolverOptions:
         _check_choice("compile", self.compile, COMPILE_MODES)
         if self.stall is not None and not isinstance(self.stall, StallRule):
             raise SolverError(f"stall must be a StallRule or None, got {self.stall!r}")
+        if self.bound_push is not None and not 0.0 < self.bound_push <= 0.5:
+            raise SolverError(
+                f"bound_push must lie in (0, 0.5] (a fraction of the bounds; None: IPOPT's "
+                f"1e-2), got {self.bound_push!r}"
+            )
         if not isinstance(self.hessian, Hessian):
             raise SolverError(
                 f"hessian must be a Hessian member ({[h.name for h in Hessian]}),"
@@ -204,6 +216,10 @@ class SolverOptions:
         }
         if self.max_wall_time is not None:
             opts["max_wall_time"] = float(self.max_wall_time)
+        if self.bound_push is not None:
+            push = float(self.bound_push)
+            opts.update(bound_push=push, bound_frac=push, slack_bound_push=push)
+            opts.update(slack_bound_frac=push)
         if warm:
             opts.update(
                 warm_start_init_point="yes",

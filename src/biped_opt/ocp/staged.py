@@ -188,6 +188,7 @@ def staged_solve(
     fix_parameters: tuple[str, ...] = (),
     stages: list | None = None,
     settings: StagedSettings | None = None,
+    start_push: float | None = None,
 ) -> Solution:
     """Solve ``nlp`` in the stages of this module.
 
@@ -199,11 +200,18 @@ def staged_solve(
         fix_parameters: names of the parameters fixed in the first stage, then released.
         stages: a list that receives one record per IPOPT call.
         settings: iteration caps and retry rule (:class:`StagedSettings`).
+        start_push: IPOPT's bound push (:attr:`SolverOptions.bound_push`) of the first stage
+            when it starts from ``initial_guess`` without duals and ``solver`` leaves the push
+            at None; the later stages start from duals and use ``solver`` as given.
 
     Returns:
         The final :class:`Solution`, with ``iterations`` and timings summed over the stages.
     """
     settings = settings or StagedSettings()
+    first_opts = solver
+    if start_push is not None and solver.bound_push is None:
+        if initial_guess is not None and warm_start is None:
+            first_opts = dataclass_replace(solver, bound_push=float(start_push))
     stages = [] if stages is None else stages
     x0 = _start(nlp, initial_guess, warm_start)
     durations = switch_blocks(nlp)
@@ -223,7 +231,7 @@ def staged_solve(
         cold = warm_start is None and settings.first_solver == "fatrop"
         with nlp.fixed({b: x0[b.indices] for b in params}):
             sol = _solve_with_fallback(
-                nlp, solver, x0, warm_start, stages, calls, first, settings, fatrop_first=cold
+                nlp, first_opts, x0, warm_start, stages, calls, first, settings, fatrop_first=cold
             )
         if params and sol.success:
             name = ", ".join(fix_parameters) + " released"
