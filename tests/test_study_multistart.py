@@ -485,7 +485,7 @@ def test_report_section_lists_gains_and_violations_before_and_after(tmp_path):
     # the polished (0.4, 0.01) case is 20 % cheaper than the chain's (0.4, 0): a violation now
     assert "| walk | rigid | 0.4 | 0 -> 0.01 | 1.4 | 1.12 | 20.0 % |" in after
     assert "None." in before.split("Violations of the continuation sweep's table:")[1]
-    assert "1 values changed" in after
+    assert "1 value changed" in after
 
 
 # ------------------------------------------------------------------- cold starts of soft cases

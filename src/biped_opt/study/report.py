@@ -123,12 +123,13 @@ def _multistart_lines(study: Mapping[str, Any]) -> list[str]:
     lines += ["", f"Violations {after}:", ""]
     lines += _violation_lines(study.get("relaxation_violations") or [])
     repaired = study.get("relaxation_repaired") or []
+    changed = f"{len(repaired)} value{'' if len(repaired) == 1 else 's'} changed"
     lines += [
         "",
         f"The headline numbers use the table with each CoT replaced by the lowest one at the "
         f"same or a stricter f_h (a stricter gait is feasible at a looser clearance): "
-        f"{len(repaired)} values changed; the best CoT over f_h, and so the transition speeds "
-        "and savings, are the same in both tables.",
+        f"{changed}; the best CoT over f_h, and so the transition speeds and savings, are "
+        "the same in both tables.",
     ]
     return lines
 
