@@ -213,3 +213,79 @@ def test_warm_started_attempts_take_the_warm_stall_rule(monkeypatch, warm):
     assert seen[0] == (warm, short if warm else own)  # the first stage
     assert all(rule == short for is_warm, rule in seen if is_warm)  # every warm call
     assert ocp_staged.StagedSettings().warm_stall is None  # the generic default: own rule
+
+
+def test_fatrop_attempts_from_a_solution_take_the_solution_start(monkeypatch):
+    """``StagedSettings.fatrop_solution_start`` sets the bound push and barrier of the fatrop
+    attempts that start from a solution (the released stage, the switching-time steps, a first
+    stage started with ``start_push``); fatrop from the problem's guess keeps the solver's, and
+    IPOPT attempts are unchanged.  fatrop_options passes the push on as fatrop's own."""
+    from biped_opt.ocp.fatrop_solve import fatrop_options
+
+    nlp = _two_phase_nlp()
+    adaptive = dataclasses.replace(OPTS, mu_strategy="adaptive")
+    seen: list[tuple[str, float | None, float]] = []
+    real = ocp_staged.solve
+
+    def spy(nlp_, opts, *args, **kwargs):
+        seen.append((opts.nlp_solver, opts.bound_push, opts.mu_init))
+        return real(nlp_, dataclasses.replace(opts, nlp_solver="ipopt"), *args, **kwargs)
+
+    monkeypatch.setattr(ocp_staged, "solve", spy)
+    start = (1e-8, 1e-4)
+    settings = ocp_staged.StagedSettings(first_solver="fatrop", fatrop_solution_start=start)
+    cold = ocp_staged.staged_solve(nlp, adaptive, fix_parameters=("target",), settings=settings)
+    assert cold.success
+    assert seen[0] == ("fatrop", None, adaptive.mu_init)  # from the guess
+    assert seen[1] == ("fatrop", *start)  # the released stage, from the first one's solution
+    seen.clear()
+    primal = ocp_staged.staged_solve(
+        nlp, adaptive, initial_guess=cold, settings=settings, start_push=1e-6
+    )
+    assert primal.success and seen[0] == ("fatrop", *start)
+    assert all((push, mu) == start for s, push, mu in seen if s == "fatrop")
+    ipopt = [(push, mu) for s, push, mu in seen if s == "ipopt"]  # the switching-time steps
+    assert ipopt and set(ipopt) == {(None, adaptive.mu_init)}
+    pushed = fatrop_options(dataclasses.replace(adaptive, bound_push=1e-8))
+    assert pushed["bound_push"] == pushed["bound_frac"] == 1e-8
+    assert "bound_push" not in fatrop_options(adaptive)
+
+
+def test_a_released_stage_that_fails_is_followed_by_the_parameter_search(monkeypatch):
+    """``StagedSettings.parameter_steps``: when the released stage does not end optimal, the
+    fixed parameter and the switching time are searched through inner solves with both fixed;
+    the search ends optimal at the optimum of a direct solve with everything free (the target
+    on its lower bound, the switching time on the lower end of its range: J*(t_s) is concave)."""
+    from biped_opt.ocp.solver import solve
+    from biped_opt.vocabulary import Status
+
+    nlp = _two_phase_nlp()
+    reference = solve(nlp, OPTS)
+    assert reference.status is Status.OPTIMAL
+    real = ocp_staged.solve
+    count = {"n": 0}
+
+    def released_fails(nlp_, opts, *args, **kwargs):
+        count["n"] += 1
+        sol = real(nlp_, opts, *args, **kwargs)
+        return dataclasses.replace(sol, status=Status.MAX_ITER) if count["n"] == 2 else sol
+
+    monkeypatch.setattr(ocp_staged, "solve", released_fails)
+    stages: list[dict] = []
+    settings = ocp_staged.StagedSettings(parameter_steps=40)
+    sol = ocp_staged.staged_solve(
+        nlp, OPTS, fix_parameters=("target",), stages=stages, settings=settings
+    )
+    result = [st for st in stages if st["stage"] == "target search result"]
+    assert result and result[0]["converged"] and result[0]["projected_gradient"] <= OPTS.tol
+    assert sol.status is Status.OPTIMAL
+    assert abs(sol.cost - reference.cost) <= 1e-6 * abs(reference.cost)
+    blk = nlp.parameter_block("target")
+    np.testing.assert_allclose(sol.w[blk.indices], reference.w[blk.indices], rtol=1e-6)
+    d0 = int(ocp_staged.switch_blocks(nlp)[0].indices[0])
+    assert abs(sol.w[d0] - reference.w[d0]) <= 1e-6
+    assert stages[-1]["stage"] == "switch time result"
+    # without a budget the failed released stage is the result
+    count["n"] = 0
+    off = ocp_staged.staged_solve(nlp, OPTS, fix_parameters=("target",))
+    assert off.status is Status.MAX_ITER

@@ -136,6 +136,22 @@ stage is warm-started by the fixed-stiffness one) 435 iterations and 58 s agains
 and the standard soft walk, rigid walk and rigid run warm starts: no attempt stalls, the same
 iterations."""
 
+FATROP_SOLUTION_START: tuple[float, float] | None = None
+"""(bound push, initial barrier parameter) of a fatrop attempt started from a solution
+(:attr:`~biped_opt.ocp.staged.StagedSettings.fatrop_solution_start`; None: fatrop's push 1e-2
+and the solver's ``mu_init``)."""
+
+PARAMETER_STEPS = 0
+"""Budget of inner solves of the stiffness and switching-time search that follows a
+stiffness-released stage that did not end optimal
+(:attr:`~biped_opt.ocp.staged.StagedSettings.parameter_steps`; 0: no search).  Off: on the
+refined soft run (0.25 m/s, f_h 0.01 m, degree 5 on (6, 30), both cores busy) each inner solve
+took 1.5-3 minutes (IPOPT's warm start stalls on a 3-10 % stiffness step and fatrop finishes
+it).  Started from the fixed-stiffness stage, the search had lowered the CoT from 0.2538 to
+0.2393 after 15 steps and 40 minutes; after the released stage (acceptable at 0.2358 after
+about 30 minutes) it started at the fixed-stiffness optimum at that stage's stiffness (0.2300)
+and was at 0.2296 after 4 steps when the measurement was stopped, not yet stationary."""
+
 FIRST_SOLVER: dict[Gait, str] = {Gait.WALK: "ipopt", Gait.RUN: "fatrop"}
 """Solver of the first stage of a gait solve started without a dual warm start (from the
 default guess, a lifted rigid gait or a resampled one;
@@ -162,6 +178,8 @@ def _settings(
         # a user's own gait schedule starts with IPOPT
         first_solver=first_solver or FIRST_SOLVER.get(gait, "ipopt"),
         warm_stall=WARM_STALL,
+        fatrop_solution_start=FATROP_SOLUTION_START,
+        parameter_steps=PARAMETER_STEPS,
     )
 
 

@@ -195,8 +195,9 @@ def clear_fatrop_solvers() -> None:
 def fatrop_options(options: SolverOptions) -> dict[str, Any]:
     """The ``fatrop`` sub-dictionary of the nlpsol options (the IPOPT-only fields are
     ignored: linear solver, barrier strategy, multiplier step rule, warm-start pushes).  fatrop
-    always prints its iteration log, into a pipe; it is shown when ``print_level`` > 0."""
-    return {
+    always prints its iteration log, into a pipe; it is shown when ``print_level`` > 0.
+    :attr:`SolverOptions.bound_push` sets fatrop's ``bound_push`` and ``bound_frac``."""
+    opts = {
         "tol": float(options.tol),
         "constr_viol_tol": float(options.constr_viol_tol),
         "max_iter": int(options.max_iter),
@@ -204,6 +205,9 @@ def fatrop_options(options: SolverOptions) -> dict[str, Any]:
         "acceptable_iter": 2**30,
         "print_level": 5,  # iteration lines: the child's sign of life (see SILENCE_S)
     }
+    if options.bound_push is not None:
+        opts.update(bound_push=float(options.bound_push), bound_frac=float(options.bound_push))
+    return opts
 
 
 def _hessian_function(fns: NlpFunctions) -> ca.Function:

@@ -15,7 +15,9 @@ the solve ends, also on an exception.  A stage solved with the adaptive barrier 
 fails is tried again from the same start with fatrop on the NLP's stage form
 (:mod:`biped_opt.ocp.fatrop_solve`), then with IPOPT's monotone strategy
 (:func:`stage_attempts`); with ``StagedSettings.first_solver="fatrop"`` a solve started without
-a dual warm start tries fatrop first.
+a dual warm start tries fatrop first.  With ``StagedSettings.parameter_steps`` a released stage
+that does not end optimal is followed by a search on the fixed parameters and t_s through
+inner solves with them fixed (:mod:`biped_opt.ocp.parameter_search`) instead of step 3.
 """
 
 from __future__ import annotations
@@ -29,9 +31,11 @@ import numpy as np
 from biped_opt.ocp.layout import VariableBlock
 from biped_opt.ocp.nlp import NLP
 from biped_opt.ocp.options import AlphaForY, SolverOptions
+from biped_opt.ocp.parameter_search import Coordinate, SearchSettings, minimise_value_function
 from biped_opt.ocp.solution import Solution
 from biped_opt.ocp.solver import guess_from_solution, solve
 from biped_opt.ocp.stall import StallRule
+from biped_opt.vocabulary import Status
 
 __all__ = [
     "StagedSettings",
@@ -64,6 +68,16 @@ class StagedSettings:
         warm_stall: the stall rule of a first attempt started from a dual warm start (a
             neighbour's solution, a switching-time step) in place of the solver's own
             (:attr:`SolverOptions.stall`); None: the solver's own.
+        fatrop_solution_start: (bound push [-], initial barrier parameter [-]) of a fatrop
+            attempt that starts from a solution: a stage warm-started from the stage before or
+            from a neighbour, a switching-time step, a first stage started with
+            ``start_push``.  fatrop takes no duals, so it starts such a point like a guess and
+            pushes it off its bounds by its own push (1e-2) unless the push is set; None: the
+            solver's options as given.
+        parameter_steps: when the released stage does not end optimal, the budget of inner
+            solves of the search on the fixed parameters and the switching time
+            (:func:`~biped_opt.ocp.parameter_search.minimise_value_function`, each a
+            warm-started solve with them fixed, capped at ``step_iterations``); 0: no search.
     """
 
     attempt_iterations: int = 600
@@ -73,6 +87,8 @@ class StagedSettings:
     fatrop_iterations: int = 300
     first_solver: Literal["ipopt", "fatrop"] = "ipopt"
     warm_stall: StallRule | None = None
+    fatrop_solution_start: tuple[float, float] | None = None
+    parameter_steps: int = 0
 
 
 def _warm(attempts: list, settings: StagedSettings) -> list:
@@ -82,6 +98,17 @@ def _warm(attempts: list, settings: StagedSettings) -> list:
     rule = settings.warm_stall
     return [
         (x, dataclass_replace(o, stall=rule) if o.stall is not None else o) for x, o in attempts
+    ]
+
+
+def _from_solution(attempts: list, settings: StagedSettings) -> list:
+    """The attempts with :attr:`StagedSettings.fatrop_solution_start` on the fatrop ones."""
+    if settings.fatrop_solution_start is None:
+        return attempts
+    push, mu = (float(v) for v in settings.fatrop_solution_start)
+    return [
+        (x, dataclass_replace(o, bound_push=push, mu_init=mu) if o.nlp_solver == "fatrop" else o)
+        for x, o in attempts
     ]
 
 
@@ -209,9 +236,9 @@ def staged_solve(
     """
     settings = settings or StagedSettings()
     first_opts = solver
-    if start_push is not None and solver.bound_push is None:
-        if initial_guess is not None and warm_start is None:
-            first_opts = dataclass_replace(solver, bound_push=float(start_push))
+    primal = start_push is not None and initial_guess is not None and warm_start is None
+    if primal and solver.bound_push is None:
+        first_opts = dataclass_replace(solver, bound_push=float(start_push))
     stages = [] if stages is None else stages
     x0 = _start(nlp, initial_guess, warm_start)
     durations = switch_blocks(nlp)
@@ -231,12 +258,27 @@ def staged_solve(
         cold = warm_start is None and settings.first_solver == "fatrop"
         with nlp.fixed({b: x0[b.indices] for b in params}):
             sol = _solve_with_fallback(
-                nlp, first_opts, x0, warm_start, stages, calls, first, settings, fatrop_first=cold
+                nlp,
+                first_opts,
+                x0,
+                warm_start,
+                stages,
+                calls,
+                first,
+                settings,
+                fatrop_first=cold,
+                from_solution=primal,
             )
+        searched = False
         if params and sol.success:
+            fixed = sol
             name = ", ".join(fix_parameters) + " released"
             sol = _solve_with_fallback(nlp, solver, None, sol, stages, calls, name, settings)
-        if durations and sol.success:
+            if sol.status is not Status.OPTIMAL and settings.parameter_steps > 0:
+                search = _ParameterSearch(nlp, solver, params, durations, bounds, settings)
+                sol = search.run(fixed, sol, stages, calls, ", ".join(fix_parameters))
+                searched = True
+        if durations and sol.success and not searched:
             search = _SwitchSearch(nlp, solver, durations, bounds, stages, calls, settings)
             sol = search.run(sol)
     return dataclass_replace(
@@ -254,14 +296,24 @@ def _solve_with_fallback(
     name: str,
     settings: StagedSettings,
     fatrop_first: bool = False,
+    from_solution: bool = False,
+    ipopt_first: bool = False,
 ) -> Solution:
     """One stage: the attempts of :func:`stage_attempts` from the same start until one
     converges (with the adaptive barrier strategy: a capped first attempt, fatrop, then the
     monotone strategy with the full iteration budget; fatrop first with ``fatrop_first``); the
-    options that solved the stage before go first."""
-    attempts = _ordered_attempts(solver, settings, stages, fatrop_first)
+    options that solved the stage before go first.  A start from a solution (``warm_start``,
+    or ``from_solution`` for a primal one) runs fatrop from it as
+    :attr:`StagedSettings.fatrop_solution_start` says.  ``ipopt_first``: the attempts in
+    their plain order (IPOPT, which takes a dual warm start, first)."""
+    if ipopt_first:
+        attempts = stage_attempts(solver, settings)
+    else:
+        attempts = _ordered_attempts(solver, settings, stages, fatrop_first)
     if warm_start is not None:
         attempts = _warm(attempts, settings)
+    if warm_start is not None or from_solution:
+        attempts = _from_solution(attempts, settings)
     sol = None
     for suffix, opts in attempts:
         sol = solve(nlp, opts, initial_guess=x0, warm_start=warm_start)
@@ -286,7 +338,7 @@ class _SwitchSearch:
             attempts = stage_attempts(solver, settings)
         else:
             attempts = _ordered_attempts(solver, settings, stages)
-        self.order = [opts for _, opts in _warm(attempts, settings)]
+        self.order = [opts for _, opts in _from_solution(_warm(attempts, settings), settings)]
         self.bounds = [(float(lo[0]), float(hi[0])) for lo, hi in bounds]
         self.d_idx = [int(b.indices[0]) for b in durations]
 
@@ -363,3 +415,121 @@ class _SwitchSearch:
                 return trial
         _record(self.stages, "switch time step", trial, self.calls, switch_time=t_new)
         return None
+
+
+class _ParameterSearch:
+    """The search of :attr:`StagedSettings.parameter_steps`: the parameters fixed in the first
+    stage (and the switching time, when the problem has two free durations) minimised through
+    inner solves with all of them fixed, the gradient from their multipliers.
+
+    It starts at the released stage's parameters when that stage converged (acceptable) and its
+    inner solve there is cheaper than the first stage, else at the first stage's solution.  A
+    search whose projected gradient reaches ``solver.tol`` ends optimal (a KKT point of the NLP
+    with the parameters free); otherwise the cheaper of its best point and the released stage's
+    result is returned, the former as acceptable when its gradient is within
+    ``solver.acceptable_tol``, else as MAX_ITER."""
+
+    def __init__(self, nlp, solver, params, durations, bounds, settings) -> None:
+        self.nlp, self.params, self.durations, self.settings = nlp, params, durations, settings
+        cap = min(int(solver.max_iter), int(settings.step_iterations))
+        self.solver = dataclass_replace(solver, max_iter=cap)
+        self.tol, self.acceptable = float(solver.tol), float(solver.acceptable_tol)
+        self.sizes = [int(b.indices.size) for b in params]
+        self.d_idx = [int(b.indices[0]) for b in durations]
+        self.bounds = bounds
+        self.total = 0.0  # T = t_s + (T - t_s) of the durations, set by run()
+
+    def _values(self, sol: Solution) -> np.ndarray:
+        w = np.asarray(sol.w, dtype=float)
+        x = [w[b.indices] for b in self.params]
+        if self.durations:
+            x.append(w[self.d_idx[:1]])
+        return np.concatenate(x)
+
+    def _gradient(self, sol: Solution) -> np.ndarray:
+        """dJ*/dx from the multipliers of the fixed values (casadi's lam_x is minus the
+        sensitivity of the optimal cost to an active bound)."""
+        lam = np.asarray(sol.lam_x, dtype=float)
+        g = [-lam[b.indices] for b in self.params]
+        if self.durations:
+            g.append(np.array([-lam[self.d_idx[0]] + lam[self.d_idx[1]]]))
+        return np.concatenate(g)
+
+    def _inner(self, x, start: Solution, stages, calls, name) -> Solution:
+        nlp, k = self.nlp, 0
+        values = {}
+        for b, n in zip(self.params, self.sizes, strict=True):
+            values[b] = x[k : k + n]
+            k += n
+        if self.durations:
+            nlp.fix(self.durations[0], float(x[-1]))
+            nlp.fix(self.durations[1], self.total - float(x[-1]))
+        with nlp.fixed(values):  # warm-started from a solution: IPOPT first, as in t_s steps
+            return _solve_with_fallback(
+                nlp, self.solver, None, start, stages, calls, name, self.settings, ipopt_first=True
+            )
+
+    def run(self, fixed: Solution, released: Solution, stages, calls, label: str) -> Solution:
+        """The search from the first stage's ``fixed`` and the released stage's result."""
+        nlp = self.nlp
+        lo = np.concatenate([nlp.bounds_of(b)[0] for b in self.params])
+        hi = np.concatenate([nlp.bounds_of(b)[1] for b in self.params])
+        coords = [Coordinate("log") if v > 0 else Coordinate("linear") for v in lo]
+        if self.durations:
+            w = np.asarray(fixed.w, dtype=float)
+            self.total = float(w[self.d_idx[0]] + w[self.d_idx[1]])
+            (lo0, hi0), (lo1, hi1) = [(float(a[0]), float(b[0])) for a, b in self.bounds]
+            lo = np.append(lo, max(lo0, self.total - hi1))
+            hi = np.append(hi, min(hi0, self.total - lo1))
+            coords.append(Coordinate("ratio", self.total))
+        name = f"{label} step"
+        start = fixed
+        if released.success:
+            trial = self._inner(self._values(released), released, stages, calls, name)
+            if trial.status is Status.OPTIMAL and trial.cost < fixed.cost:
+                start = trial
+
+        def evaluate(x, best):
+            sol = self._inner(x, best, stages, calls, name)
+            if sol.status is not Status.OPTIMAL:
+                return None
+            return float(sol.cost), self._gradient(sol), sol
+
+        x0 = self._values(start)
+        outcome = minimise_value_function(
+            x0,
+            (float(start.cost), self._gradient(start), start),
+            evaluate,
+            lo,
+            hi,
+            coords,
+            self.tol,
+            SearchSettings(max_steps=int(self.settings.parameter_steps)),
+        )
+        best: Solution = outcome.payload
+        record = {
+            "stage": f"{label} search result",
+            "converged": bool(outcome.converged),
+            "steps": int(outcome.steps),
+            "projected_gradient": outcome.projected_gradient,
+            "values": [float(v) for v in outcome.x],
+            "cost": float(outcome.cost),
+        }
+        stages.append(record)
+        if self.durations:
+            stages.append(
+                {
+                    "stage": "switch time result",
+                    "switch_time": float(outcome.x[-1]),
+                    "switch_gradient": float(outcome.gradient[-1]),
+                    "bounds": [float(lo[-1]), float(hi[-1])],
+                }
+            )
+        if outcome.converged:
+            return best
+        if released.success and released.cost <= best.cost:
+            return released
+        status = Status.ACCEPTABLE
+        if outcome.projected_gradient > self.acceptable:
+            status = Status.MAX_ITER
+        return dataclass_replace(best, status=status)
