@@ -148,7 +148,11 @@ def stage_attempts(
     if retry is not None:
         if settings.fatrop_iterations > 0:
             cap = min(int(solver.max_iter), int(settings.fatrop_iterations))
-            fatrop = dataclass_replace(solver, nlp_solver="fatrop", stall=None, max_iter=cap)
+            # IPOPT's start push is IPOPT's: fatrop keeps its own unless
+            # StagedSettings.fatrop_solution_start sets one (_from_solution)
+            fatrop = dataclass_replace(
+                solver, nlp_solver="fatrop", stall=None, max_iter=cap, bound_push=None
+            )
             attempts.insert(0 if fatrop_first else 1, (FATROP_SUFFIX, fatrop))
         attempts.append((RETRY_SUFFIX, retry))
     return attempts
