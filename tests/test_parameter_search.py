@@ -81,6 +81,11 @@ def test_a_time_is_stepped_in_its_ratio_and_failed_solves_shrink_the_region():
     assert out.converged
     assert any(h["cost"] is None for h in out.history)  # failed solves were met
     np.testing.assert_allclose(out.x, [0.3, 3.0], rtol=1e-6)
+    # a search whose budget ends on a failed solve reports the gradient of its best point
+    short = _run(f, grad, [0.8, 1.0], [0.05, 0.5], [0.95, 50.0], coords,
+                 fails=lambda x: x[1] > 1.1, steps=4)  # fmt: skip
+    assert not short.converged and short.history[-1]["cost"] is None
+    assert short.projected_gradient == np.max(np.abs(short.gradient)) > 0
     # the ratio coordinate round-trips
     c = Coordinate("ratio", 2.0)
     assert abs(c.to_x(c.to_z(0.7)) - 0.7) < 1e-12

@@ -90,23 +90,22 @@ class SearchOutcome:
         cost: ``J*(x)``.
         gradient: ``dJ*/dx`` at ``x`` [cost per parameter unit].
         payload: what the evaluation returned with it (e.g. the inner solution).
+        projected_gradient: the largest |dJ*/dx_i| at ``x`` over the parameters not held by a
+            bound [cost per parameter unit].
         converged: the projected gradient is within the tolerance.
         steps: inner solves after the start's.
-        history: one record per inner solve (x, cost, gradient norm, accepted).
+        history: one record per inner solve (x, cost, gradient and projected gradient, accepted;
+            cost None for a failed solve).
     """
 
     x: np.ndarray
     cost: float
     gradient: np.ndarray
     payload: Any
+    projected_gradient: float
     converged: bool
     steps: int
     history: list[dict[str, Any]] = field(default_factory=list)
-
-    @property
-    def projected_gradient(self) -> float:
-        """The largest |dJ*/dx_i| over the parameters free to move (as of the last check)."""
-        return float(self.history[-1]["projected_gradient"]) if self.history else float("inf")
 
 
 def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -128,6 +127,12 @@ def _free(z, g, lo, hi) -> np.ndarray:
     at_lo = (z <= lo + edge) & (g > 0)
     at_hi = (z >= hi - edge) & (g < 0)
     return ~(at_lo | at_hi)
+
+
+def _projected(gx, z, g, lo, hi) -> float:
+    """The largest |dJ*/dx_i| over the coordinates not held by a bound."""
+    free = _free(z, g, lo, hi)
+    return float(np.max(np.abs(gx[free]))) if np.any(free) else 0.0
 
 
 def minimise_value_function(
@@ -175,21 +180,20 @@ def minimise_value_function(
     history: list[dict[str, Any]] = []
     steps = 0
 
-    def note(xv, fv, gxv, zv, gv, accepted) -> float:
-        free = _free(zv, gv, lo, hi)
-        pg = float(np.max(np.abs(gxv[free]))) if np.any(free) else 0.0
+    def note(xv, fv, gxv, pg, accepted) -> None:
         history.append(
             {
                 "x": [float(v) for v in xv],
-                "cost": float(fv),
-                "gradient": [float(v) for v in gxv],
+                "cost": None if fv is None else float(fv),
+                "gradient": None if gxv is None else [float(v) for v in gxv],
                 "projected_gradient": pg,
                 "accepted": bool(accepted),
             }
         )
-        return pg
 
-    converged = note(x, f, gx, z, g, True) <= tol
+    pg = _projected(gx, z, g, lo, hi)
+    note(x, f, gx, pg, True)
+    converged = pg <= tol
     while not converged and steps < settings.max_steps and radius >= settings.min_radius:
         free = _free(z, g, lo, hi)
         p = np.zeros_like(z)
@@ -210,7 +214,7 @@ def minimise_value_function(
         steps += 1
         trial = evaluate(x_new, payload)
         if trial is None:
-            history.append({"x": [float(v) for v in x_new], "cost": None, "accepted": False})
+            note(x_new, None, None, None, False)
             radius = 0.25 * float(np.max(np.abs(p)))
             continue
         f_new, gx_new, pay_new = float(trial[0]), np.asarray(trial[1], dtype=float), trial[2]
@@ -221,8 +225,7 @@ def minimise_value_function(
             sy = float(s @ y)
             B = np.eye(z.size) * (float(y @ y) / sy if sy > 0 else 1.0 / max(radius, 1e-12))
         B = _damped_bfgs(B, s, y)
-        free_new = _free(z_new, g_new, lo, hi)
-        pg_new = float(np.max(np.abs(gx_new[free_new]))) if np.any(free_new) else 0.0
+        pg_new = _projected(gx_new, z_new, g_new, lo, hi)
         # a stationary trial within round-off of the best cost counts as no worse
         level = f + 1e-12 * max(1.0, abs(f)) if pg_new <= tol else f
         accepted = f_new < level
@@ -232,9 +235,9 @@ def minimise_value_function(
                 radius = min(2.0 * radius, float(settings.max_radius))
             if ratio > 1.25:  # the model is too curved here (e.g. J* concave): longer steps
                 B = 0.5 * B
-            x, z, f, g, gx, payload = x_new, z_new, f_new, g_new, gx_new, pay_new
+            x, z, f, g, gx, payload, pg = x_new, z_new, f_new, g_new, gx_new, pay_new, pg_new
         else:
             radius = 0.25 * float(np.max(np.abs(p)))
-        note(x_new, f_new, gx_new, z_new, g_new, accepted)
-        converged = accepted and pg_new <= tol
-    return SearchOutcome(x, f, gx, payload, converged, steps, history)
+        note(x_new, f_new, gx_new, pg_new, accepted)
+        converged = pg <= tol
+    return SearchOutcome(x, f, gx, payload, pg, converged, steps, history)

@@ -327,6 +327,13 @@ def _solve_with_fallback(
     return sol
 
 
+def _switch_gradient(sol: Solution, d_idx: list[int]) -> float:
+    """dJ*/dt_s [1/s] with d_1 = t_s and d_2 = T - t_s fixed by bounds (casadi's lam_x is minus
+    the sensitivity of the optimal cost to an active bound: ``-lam_1 + lam_2``)."""
+    lam = np.asarray(sol.lam_x, dtype=float)
+    return float(-lam[d_idx[0]] + lam[d_idx[1]])
+
+
 class _SwitchSearch:
     """Secant steps on dJ*/dt_s within the duration bounds (stage 3 of the module).
 
@@ -347,10 +354,8 @@ class _SwitchSearch:
         self.d_idx = [int(b.indices[0]) for b in durations]
 
     def gradient(self, sol: Solution) -> float:
-        """dJ*/dt_s [1/s] with d_1 = t_s and d_2 = T - t_s fixed by bounds (casadi's lam_x is
-        minus the sensitivity of the optimal cost to an active bound: ``-lam_1 + lam_2``)."""
-        lam = np.asarray(sol.lam_x, dtype=float)
-        return float(-lam[self.d_idx[0]] + lam[self.d_idx[1]])
+        """dJ*/dt_s [1/s] (:func:`_switch_gradient`)."""
+        return _switch_gradient(sol, self.d_idx)
 
     def run(self, sol: Solution) -> Solution:
         """The best solution of the search started at ``sol``."""
@@ -456,7 +461,7 @@ class _ParameterSearch:
         lam = np.asarray(sol.lam_x, dtype=float)
         g = [-lam[b.indices] for b in self.params]
         if self.durations:
-            g.append(np.array([-lam[self.d_idx[0]] + lam[self.d_idx[1]]]))
+            g.append(np.array([_switch_gradient(sol, self.d_idx)]))
         return np.concatenate(g)
 
     def _inner(self, x, start: Solution, stages, calls, name) -> Solution:
