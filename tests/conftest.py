@@ -11,3 +11,18 @@ import os
 from biped_opt.ocp.codegen import COMPILE_ENV
 
 os.environ[COMPILE_ENV] = "0"
+
+
+def pytest_collection_modifyitems(session, config, items) -> None:
+    """The modules marked ``slow`` (module-level ``pytestmark``) first, in collection order.
+
+    The suite runs each module on one of two workers (``--dist loadfile
+    --no-loadscope-reorder``, README); a module of several full gait solves started last would
+    keep one worker busy after the other has finished everything else."""
+
+    def slow(item) -> bool:
+        marks = getattr(item.module, "pytestmark", [])
+        marks = marks if isinstance(marks, list) else [marks]
+        return any(m.name == "slow" for m in marks)
+
+    items.sort(key=lambda item: not slow(item))

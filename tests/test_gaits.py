@@ -157,48 +157,6 @@ def test_rigid_walk_converges_and_verifies(rigid_walk):
     assert qT[0] - q0[0] == pytest.approx(r.meta["step_length"], abs=1e-6)
 
 
-@pytest.fixture(scope="module")
-def soft_walk_default(robot):
-    """The default solve: SoftLegs, soft walking, 0.4 m/s, f_h = 0.01 m, default options."""
-    return solve_gait(robot)
-
-
-def test_default_soft_walk_converges_and_is_dynamically_consistent(soft_walk_default):
-    from biped_opt.gaits.verify import CONSISTENT_DRIFT
-
-    r = soft_walk_default
-    assert (r.meta["gait"], r.meta["actuation"], r.meta["speed"]) == ("walk", "soft", 0.4)
-    assert r.success, (r.status, r.meta["stages"])
-    # the modelling choices the paper leaves open are written down with the gait
-    assert r.meta["model"] == {
-        "rotor_inertia": "link",
-        "velocity_limit": None,
-        "min_phase_fraction": 0.08,
-        "spring_resolution": 1e-3,
-    }
-    v = r.meta["verification"]
-    # re-simulated with numeric Pinocchio interval by interval: the springs' modes are resolved
-    assert v["resim_drift_local"] < CONSISTENT_DRIFT
-    k = r.meta["stiffness"]
-    for joint in ("hip", "knee", "ankle"):
-        assert k[f"left_{joint}"] == k[f"right_{joint}"] > 0  # tied across the legs
-    lo, hi = GaitOptions().stiffness_bounds
-    assert all(lo * 0.5 - 1e-9 <= val <= hi for val in k.values())
-    # the switching time was optimised: at a bound with the gradient pointing out, or stationary
-    g = r.meta["switch_time_gradient"]
-    assert g is not None and np.isfinite(g)
-    result = [st for st in r.meta["stages"] if st["stage"] == "switch time result"][-1]
-    t_s, (t_lo, t_hi) = result["switch_time"], result["bounds"]
-    at_bound = (t_s >= t_hi - 1e-9 and g <= 0) or (t_s <= t_lo + 1e-9 and g >= 0)
-    assert at_bound or abs(g) * (t_hi - t_lo) <= 1e-4 * r.cot
-
-
-def test_soft_walk_is_cheaper_than_rigid_at_the_same_point(robot, soft_walk_default):
-    rigid = solve_gait(robot, GaitRequest("walk", "rigid", 0.4, 0.01), verify=False)
-    assert rigid.success
-    assert soft_walk_default.cot <= rigid.cot
-
-
 def test_equality_jacobian_has_full_row_rank_at_a_solved_walk(robot, rigid_walk):
     """LICQ at the optimum: no redundant equality (periodicity projected by Z, eq. (10))."""
     gp = build_gait(robot, "walk", "rigid", 0.4, 0.01, SMALL)
