@@ -289,3 +289,41 @@ def test_a_released_stage_that_fails_is_followed_by_the_parameter_search(monkeyp
     count["n"] = 0
     off = ocp_staged.staged_solve(nlp, OPTS, fix_parameters=("target",))
     assert off.status is Status.MAX_ITER
+
+
+def test_inner_solves_of_the_search_go_on_past_an_acceptable_attempt(monkeypatch):
+    """An inner solve of the search must end optimal (its multipliers give the gradient): an
+    attempt that ends acceptable is followed by the next one; with ``first_solver="fatrop"``
+    every inner solve tries fatrop first.  (The spy solves every call with IPOPT and reports
+    each fatrop attempt after the released stage as acceptable.)"""
+    from biped_opt.ocp.solver import solve
+    from biped_opt.vocabulary import Status
+
+    nlp = _two_phase_nlp()
+    reference = solve(nlp, OPTS)
+    adaptive = dataclasses.replace(OPTS, mu_strategy="adaptive")
+    real = ocp_staged.solve
+    count = {"n": 0}
+
+    def spy(nlp_, opts, *args, **kwargs):
+        count["n"] += 1
+        sol = real(nlp_, dataclasses.replace(opts, nlp_solver="ipopt"), *args, **kwargs)
+        if 2 <= count["n"] <= 4:  # the released stage's three attempts
+            return dataclasses.replace(sol, status=Status.MAX_ITER)
+        if count["n"] > 4 and opts.nlp_solver == "fatrop":
+            return dataclasses.replace(sol, status=Status.ACCEPTABLE)
+        return sol
+
+    monkeypatch.setattr(ocp_staged, "solve", spy)
+    stages: list[dict] = []
+    settings = ocp_staged.StagedSettings(first_solver="fatrop", parameter_steps=40)
+    sol = ocp_staged.staged_solve(
+        nlp, adaptive, fix_parameters=("target",), stages=stages, settings=settings
+    )
+    steps = [st for st in stages if st["stage"].startswith("target step")]
+    assert len(steps) >= 4
+    for first, second in zip(steps[::2], steps[1::2], strict=True):
+        assert (first["stage"], first["status"]) == ("target step (fatrop)", "acceptable")
+        assert (second["stage"], second["status"]) == ("target step", "optimal")
+    assert sol.status is Status.OPTIMAL
+    assert abs(sol.cost - reference.cost) <= 1e-6 * abs(reference.cost)

@@ -301,17 +301,20 @@ def _solve_with_fallback(
     settings: StagedSettings,
     fatrop_first: bool = False,
     from_solution: bool = False,
-    ipopt_first: bool = False,
+    plain_order: bool = False,
+    require_optimal: bool = False,
 ) -> Solution:
     """One stage: the attempts of :func:`stage_attempts` from the same start until one
     converges (with the adaptive barrier strategy: a capped first attempt, fatrop, then the
     monotone strategy with the full iteration budget; fatrop first with ``fatrop_first``); the
     options that solved the stage before go first.  A start from a solution (``warm_start``,
     or ``from_solution`` for a primal one) runs fatrop from it as
-    :attr:`StagedSettings.fatrop_solution_start` says.  ``ipopt_first``: the attempts in
-    their plain order (IPOPT, which takes a dual warm start, first)."""
-    if ipopt_first:
-        attempts = stage_attempts(solver, settings)
+    :attr:`StagedSettings.fatrop_solution_start` says.  ``plain_order``: the attempts in the
+    order of :func:`stage_attempts` (not the stage before's first).  ``require_optimal``: an
+    attempt that ends acceptable is followed by the next one too (the last attempt's result
+    is returned when none ends optimal)."""
+    if plain_order:
+        attempts = stage_attempts(solver, settings, fatrop_first)
     else:
         attempts = _ordered_attempts(solver, settings, stages, fatrop_first)
     if warm_start is not None:
@@ -322,7 +325,7 @@ def _solve_with_fallback(
     for suffix, opts in attempts:
         sol = solve(nlp, opts, initial_guess=x0, warm_start=warm_start)
         _record(stages, name + suffix, sol, calls)
-        if sol.success:
+        if sol.status is Status.OPTIMAL or (sol.success and not require_optimal):
             break
     return sol
 
@@ -473,9 +476,22 @@ class _ParameterSearch:
         if self.durations:
             nlp.fix(self.durations[0], float(x[-1]))
             nlp.fix(self.durations[1], self.total - float(x[-1]))
-        with nlp.fixed(values):  # warm-started from a solution: IPOPT first, as in t_s steps
+        # an inner solve must end optimal (the envelope gradient needs a KKT point); it starts
+        # from a solution, with the solver of a cold start first (fatrop on running: IPOPT's
+        # warm start of a refined soft run stalls or ends acceptable after 78-312 iterations)
+        with nlp.fixed(values):
             return _solve_with_fallback(
-                nlp, self.solver, None, start, stages, calls, name, self.settings, ipopt_first=True
+                nlp,
+                self.solver,
+                None,
+                start,
+                stages,
+                calls,
+                name,
+                self.settings,
+                fatrop_first=self.settings.first_solver == "fatrop",
+                plain_order=True,
+                require_optimal=True,
             )
 
     def run(self, fixed: Solution, released: Solution, stages, calls, label: str) -> Solution:
