@@ -144,13 +144,15 @@ and the solver's ``mu_init``)."""
 PARAMETER_STEPS = 0
 """Budget of inner solves of the stiffness and switching-time search that follows a
 stiffness-released stage that did not end optimal
-(:attr:`~biped_opt.ocp.staged.StagedSettings.parameter_steps`; 0: no search).  Off: on the
-refined soft run (0.25 m/s, f_h 0.01 m, degree 5 on (6, 30), both cores busy) each inner solve
-took 1.5-3 minutes (IPOPT's warm start stalls on a 3-10 % stiffness step and fatrop finishes
-it).  Started from the fixed-stiffness stage, the search had lowered the CoT from 0.2538 to
-0.2393 after 15 steps and 40 minutes; after the released stage (acceptable at 0.2358 after
-about 30 minutes) it started at the fixed-stiffness optimum at that stage's stiffness (0.2300)
-and was at 0.2296 after 4 steps when the measurement was stopped, not yet stationary."""
+(:attr:`~biped_opt.ocp.staged.StagedSettings.parameter_steps`; 0: no search).  Off: it has not
+converged a refined soft run.  On the soft run at 0.25 m/s, f_h 0.01 m, degree 5 on (6, 30)
+(both cores busy), started at the fixed-stiffness optimum at the stiffness where the released
+stage ends acceptable (CoT 0.2300 against that stage's 0.2358), six inner solves (fatrop first,
+46-54 iterations and 76-141 s each when they converge) lowered the CoT to 0.2286 in 24 minutes
+while the projected gradient fell from 5e-3 to 1e-3 per N m/rad (tolerance 1e-6); one step
+cost 14 minutes (fatrop failed after 289 iterations, both IPOPT attempts ended acceptable).
+With IPOPT first an inner solve took 1.5-3 minutes (its warm start stalls or ends acceptable
+after 78-312 iterations)."""
 
 FIRST_SOLVER: dict[Gait, str] = {Gait.WALK: "ipopt", Gait.RUN: "fatrop"}
 """Solver of the first stage of a gait solve started without a dual warm start (from the
