@@ -20,6 +20,7 @@ from biped_opt.ocp import (
     SolverOptions,
     transcribe,
 )
+from biped_opt.ocp import stage_attempts as ocp_attempts
 from biped_opt.ocp import staged as ocp_staged
 
 OPTS = SolverOptions(tol=1e-10, constr_viol_tol=1e-10)
@@ -53,13 +54,13 @@ def test_fixed_blocks_are_released_and_the_bounds_restored(monkeypatch):
     k = nlp.parameter_block("target").indices
     d = [nlp.duration_block(name).indices[0] for name in ("one", "two")]
     seen = []
-    real = ocp_staged.solve
+    real = ocp_attempts.solve
 
     def spy(nlp_, *args, **kwargs):
         seen.append((nlp_.lbx[k].item(), nlp_.ubx[k].item(), nlp_.lbx[d].copy(), nlp_.ubx[d]))
         return real(nlp_, *args, **kwargs)
 
-    monkeypatch.setattr(ocp_staged, "solve", spy)
+    monkeypatch.setattr(ocp_attempts, "solve", spy)
     stages: list[dict] = []
     sol = ocp_staged.staged_solve(nlp, OPTS, fix_parameters=("target",), stages=stages)
     names = [st["stage"] for st in stages]
@@ -86,7 +87,7 @@ def test_bounds_are_restored_when_a_stage_raises(monkeypatch):
         calls.append(nlp_.lbx.copy())
         raise RuntimeError("solver broke")
 
-    monkeypatch.setattr(ocp_staged, "solve", failing)
+    monkeypatch.setattr(ocp_attempts, "solve", failing)
     with pytest.raises(RuntimeError, match="solver broke"):
         ocp_staged.staged_solve(nlp, OPTS, fix_parameters=("target",))
     assert len(calls) == 1 and not np.array_equal(calls[0], lbx)  # fixed while solving
@@ -154,7 +155,7 @@ def test_fatrop_first_begins_a_cold_solve_and_ipopt_the_warm_steps(monkeypatch, 
     nlp = _two_phase_nlp()
     adaptive = dataclasses.replace(OPTS, mu_strategy="adaptive")
     calls: list[tuple[str, str]] = []
-    real = ocp_staged.solve
+    real = ocp_attempts.solve
 
     def spy(nlp_, opts, *args, **kwargs):
         calls.append(opts.nlp_solver)
@@ -162,7 +163,7 @@ def test_fatrop_first_begins_a_cold_solve_and_ipopt_the_warm_steps(monkeypatch, 
 
     settings = ocp_staged.StagedSettings(first_solver="fatrop")
     start = ocp_staged.staged_solve(nlp, adaptive) if warm else None
-    monkeypatch.setattr(ocp_staged, "solve", spy)
+    monkeypatch.setattr(ocp_attempts, "solve", spy)
     stages: list[dict] = []
     sol = ocp_staged.staged_solve(
         nlp, adaptive, warm_start=start, fix_parameters=("target",), stages=stages,
@@ -198,13 +199,13 @@ def test_warm_started_attempts_take_the_warm_stall_rule(monkeypatch, warm):
     nlp = _two_phase_nlp()
     start = ocp_staged.staged_solve(nlp, adaptive) if warm else None
     seen: list[tuple[bool, StallRule | None]] = []
-    real = ocp_staged.solve
+    real = ocp_attempts.solve
 
     def spy(nlp_, opts, *args, **kwargs):
         seen.append((kwargs.get("warm_start") is not None, opts.stall))
         return real(nlp_, opts, *args, **kwargs)
 
-    monkeypatch.setattr(ocp_staged, "solve", spy)
+    monkeypatch.setattr(ocp_attempts, "solve", spy)
     settings = ocp_staged.StagedSettings(warm_stall=short)
     sol = ocp_staged.staged_solve(
         nlp, adaptive, warm_start=start, fix_parameters=("target",), settings=settings
@@ -225,13 +226,13 @@ def test_fatrop_attempts_from_a_solution_take_the_solution_start(monkeypatch):
     nlp = _two_phase_nlp()
     adaptive = dataclasses.replace(OPTS, mu_strategy="adaptive")
     seen: list[tuple[str, float | None, float]] = []
-    real = ocp_staged.solve
+    real = ocp_attempts.solve
 
     def spy(nlp_, opts, *args, **kwargs):
         seen.append((opts.nlp_solver, opts.bound_push, opts.mu_init))
         return real(nlp_, dataclasses.replace(opts, nlp_solver="ipopt"), *args, **kwargs)
 
-    monkeypatch.setattr(ocp_staged, "solve", spy)
+    monkeypatch.setattr(ocp_attempts, "solve", spy)
     start = (1e-8, 1e-4)
     settings = ocp_staged.StagedSettings(first_solver="fatrop", fatrop_solution_start=start)
     cold = ocp_staged.staged_solve(nlp, adaptive, fix_parameters=("target",), settings=settings)
@@ -262,7 +263,7 @@ def test_a_released_stage_that_fails_is_followed_by_the_parameter_search(monkeyp
     nlp = _two_phase_nlp()
     reference = solve(nlp, OPTS)
     assert reference.status is Status.OPTIMAL
-    real = ocp_staged.solve
+    real = ocp_attempts.solve
     count = {"n": 0}
 
     def released_fails(nlp_, opts, *args, **kwargs):
@@ -270,7 +271,7 @@ def test_a_released_stage_that_fails_is_followed_by_the_parameter_search(monkeyp
         sol = real(nlp_, opts, *args, **kwargs)
         return dataclasses.replace(sol, status=Status.MAX_ITER) if count["n"] == 2 else sol
 
-    monkeypatch.setattr(ocp_staged, "solve", released_fails)
+    monkeypatch.setattr(ocp_attempts, "solve", released_fails)
     stages: list[dict] = []
     settings = ocp_staged.StagedSettings(parameter_steps=40)
     sol = ocp_staged.staged_solve(
@@ -302,7 +303,7 @@ def test_inner_solves_of_the_search_go_on_past_an_acceptable_attempt(monkeypatch
     nlp = _two_phase_nlp()
     reference = solve(nlp, OPTS)
     adaptive = dataclasses.replace(OPTS, mu_strategy="adaptive")
-    real = ocp_staged.solve
+    real = ocp_attempts.solve
     count = {"n": 0}
 
     def spy(nlp_, opts, *args, **kwargs):
@@ -314,7 +315,7 @@ def test_inner_solves_of_the_search_go_on_past_an_acceptable_attempt(monkeypatch
             return dataclasses.replace(sol, status=Status.ACCEPTABLE)
         return sol
 
-    monkeypatch.setattr(ocp_staged, "solve", spy)
+    monkeypatch.setattr(ocp_attempts, "solve", spy)
     stages: list[dict] = []
     settings = ocp_staged.StagedSettings(first_solver="fatrop", parameter_steps=40)
     sol = ocp_staged.staged_solve(

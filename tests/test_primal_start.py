@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import pytest
 
-import biped_opt.ocp.staged as staged
+import biped_opt.ocp.stage_attempts as stage_attempts
 from biped_opt import GaitOptions, load_robot
 from biped_opt.errors import SolverError
 from biped_opt.gaits.solve import DEFAULT_SOLVER, PRIMAL_START_BOUND_PUSH, GaitRequest, solve_gait
@@ -34,7 +34,7 @@ def _first_call(monkeypatch, robot, request, options, warm_start) -> tuple[float
         seen.append((opts.bound_push, kwargs.get("warm_start") is not None))
         raise _Seen
 
-    monkeypatch.setattr(staged, "solve", spy)
+    monkeypatch.setattr(stage_attempts, "solve", spy)
     with pytest.raises(_Seen):
         solve_gait(robot, request, options, warm_start=warm_start, verify=False)
     monkeypatch.undo()

@@ -75,7 +75,7 @@ depending on round-off: it stalls with line-search step sizes near 5e-4 at mu = 
 A first attempt that stalls (objective within 0.1 % over 150 iterations while the constraint
 violation does not halve, :class:`~biped_opt.ocp.stall.StallRule`) is stopped and its stage
 moves on to fatrop and then to the monotone retry, which run without the rule
-(:func:`~biped_opt.ocp.staged.stage_attempts`).  On the soft run at 0.4 m/s, f_h 0.01 m,
+(:func:`~biped_opt.ocp.stage_attempts.stage_attempts`).  On the soft run at 0.4 m/s, f_h 0.01 m,
 the adaptive "stiffness released" attempt sits at mu = 1e-11 with line-search cutbacks and
 watchdog steps, its objective within 0.03 % from iteration 60 to its cap of 600; the rule stops
 it at iteration 215 and the retry gives the same gait as before.  The retry itself must not
@@ -138,14 +138,14 @@ iterations."""
 
 FATROP_SOLUTION_START: tuple[float, float] | None = None
 """(bound push, initial barrier parameter) of a fatrop attempt started from a solution
-(:attr:`~biped_opt.ocp.staged.StagedSettings.fatrop_solution_start`; None: fatrop's push 1e-2
-and the solver's ``mu_init``)."""
+(:attr:`~biped_opt.ocp.stage_attempts.StagedSettings.fatrop_solution_start`; None: fatrop's
+push 1e-2 and the solver's ``mu_init``)."""
 
 PARAMETER_STEPS = 0
 """Budget of inner solves of the stiffness and switching-time search that follows a
 stiffness-released stage that did not end optimal
-(:attr:`~biped_opt.ocp.staged.StagedSettings.parameter_steps`; 0: no search).  Off: it has not
-converged a refined soft run.  On the soft run at 0.25 m/s, f_h 0.01 m, degree 5 on (6, 30)
+(:attr:`~biped_opt.ocp.stage_attempts.StagedSettings.parameter_steps`; 0: no search).  Off: it has
+not converged a refined soft run.  On the soft run at 0.25 m/s, f_h 0.01 m, degree 5 on (6, 30)
 (both cores busy), started at the fixed-stiffness optimum at the stiffness where the released
 stage ends acceptable (CoT 0.2300 against that stage's 0.2358), six inner solves (fatrop first,
 46-54 iterations and 76-141 s each when they converge) lowered the CoT to 0.2286 in 24 minutes
@@ -157,7 +157,7 @@ after 78-312 iterations)."""
 FIRST_SOLVER: dict[Gait, str] = {Gait.WALK: "ipopt", Gait.RUN: "fatrop"}
 """Solver of the first stage of a gait solve started without a dual warm start (from the
 default guess, a lifted rigid gait or a resampled one;
-:attr:`~biped_opt.ocp.staged.StagedSettings.first_solver`).
+:attr:`~biped_opt.ocp.stage_attempts.StagedSettings.first_solver`).
 Measured at f_h 0.01 m on the default meshes from the default guess (the same optimum to 1e-9
 either way): rigid run 0.2 / 0.4 / 0.8 m/s 83 / 59 / 86 iterations with fatrop first against
 134 / 163 / 168 with IPOPT first; the soft run at 0.4 m/s 97 soft iterations against 422 (its

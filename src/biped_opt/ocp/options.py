@@ -90,8 +90,8 @@ class SolverOptions:
     linear_solver: Literal["mumps", "spral"] = "mumps"
     first_solver: Literal["ipopt", "fatrop"] | None = None
     """Solver of the first attempt of a staged solve started without a dual warm start
-    (:attr:`~biped_opt.ocp.staged.StagedSettings.first_solver`; a single :func:`solve` ignores
-    it).  None: the caller's default; gait solves start running with fatrop and walking with
+    (:attr:`~biped_opt.ocp.stage_attempts.StagedSettings.first_solver`; a single :func:`solve`
+    ignores it).  None: the caller's default; gait solves start running with fatrop and walking with
     IPOPT (:data:`biped_opt.gaits.solve.FIRST_SOLVER`)."""
     max_iter: int = 3000
     tol: float = 1e-8
