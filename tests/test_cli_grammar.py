@@ -126,3 +126,20 @@ def test_help_names_both_costs_and_the_exit_statuses(capsys):
     assert "Analysis of series elasticity in locomotion of a planar bipedal robot" in text
     assert "effort_cot" in text and "mechanical_cot" in text and "[N m s]" in text
     assert "3 acceptable" in text and "4 converged but not verified" in text
+
+
+def test_the_refinement_order_is_an_option_of_solve_and_study(capsys, tmp_path):
+    from biped_opt.commands.study import _settings
+    from biped_opt.vocabulary import RefineOrder
+
+    parser = build_parser()
+    args = parser.parse_args(["study", "--out", "s", "--refine-order", "intervals"])
+    assert _settings(args, robot_options(args)).refine_order is RefineOrder.INTERVALS
+    args = parser.parse_args(["study", "--out", "s"])
+    assert _settings(args, robot_options(args)).refine_order is RefineOrder.AUTO
+    assert parser.parse_args(["solve", "--refine-order", "degree"]).refine_order == "degree"
+    with pytest.raises(SystemExit) as exit_:
+        main(["solve", "--refine-order", "width", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "'auto', 'degree', 'intervals'" in err
+    assert not (tmp_path / "o").exists()

@@ -291,14 +291,14 @@ def test_a_failed_solve_with_its_stiffness_on_the_mesh_cap_is_solved_again_on_a_
     seen = []
 
     def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
-        seen.append((options.degree, warm_start))
+        seen.append((options.phase_intervals("run"), warm_start))
         first = len(seen) == 1
         return GaitResult(meta=meta("infeasible" if first else "optimal", first), solution=None)
 
     monkeypatch.setattr(refine, "solve_gait", fake_solve)
     request = refine.GaitRequest("run", "soft", 0.1, 0.01)
     r = refine.solve_resolved(None, request, GaitOptions())
-    assert [d for d, _ in seen] == [3, 5] and seen[1][1] is None
+    assert [iv for iv, _ in seen] == [(6, 30), (12, 60)] and seen[1][1] is None
     rounds = r.meta["mesh_refinement"]
     assert rounds[0]["refine_because"] == ["infeasible with stiffness hip on the mesh cap"]
     assert r.meta["resolved"] and r.status == "optimal"
@@ -368,8 +368,8 @@ def test_a_round_that_spends_the_time_budget_is_kept(monkeypatch):
     seen = []
 
     def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
-        seen.append((options.degree, warm_start is not None))
-        first = options.degree == 3
+        seen.append((sum(options.phase_intervals("run")), warm_start is not None))
+        first = sum(options.phase_intervals("run")) == 36
         if not first:
             time.sleep(0.05)  # spends the budget
         meta = {
@@ -387,13 +387,13 @@ def test_a_round_that_spends_the_time_budget_is_kept(monkeypatch):
     request = refine.GaitRequest("run", "soft", 0.2, 0.01)
     with time_budget(0.02):
         r = refine.solve_resolved(None, request, GaitOptions())
-    assert seen == [(3, False), (5, True)]  # no retry from the default start
+    assert seen == [(36, False), (72, True)]  # no retry from the default start
     assert r.meta["status"] == "max_time" and r.meta["iterations"] == 900
     assert not r.meta["resolved"]
     # with time left, a failed warm-started round is solved again from the default start
     seen.clear()
     r = refine.solve_resolved(None, request, GaitOptions())
-    assert seen == [(3, False), (5, True), (5, False)]
+    assert seen == [(36, False), (72, True), (72, False)]
 
 
 def test_a_refinement_resumed_from_its_checkpoint_goes_on_as_the_interrupted_one(monkeypatch):
@@ -438,3 +438,84 @@ def test_a_refinement_resumed_from_its_checkpoint_goes_on_as_the_interrupted_one
         resumed.meta["mesh_refinement"][1]["wall_time_s"]
         >= saved[1].meta["mesh_refinement"][1]["wall_time_s"]
     )
+
+
+def test_the_refinement_order_doubles_a_soft_runs_intervals_and_raises_the_rest_degree():
+    from biped_opt.errors import ProblemDefinitionError
+    from biped_opt.gaits.refine import refine_order
+    from biped_opt.gaits.solve import GaitRequest
+    from biped_opt.vocabulary import RefineOrder
+
+    o = GaitOptions()
+    doubled = refined_options(o, "run", "intervals")
+    assert doubled.degree == o.degree and doubled.intervals == (12, 60)
+    assert refined_options(doubled, "run", RefineOrder.INTERVALS).intervals == (24, 120)
+    assert refined_options(o, "run", "degree").degree == MAX_DEGREE
+    with pytest.raises(ProblemDefinitionError, match="resolve 'auto'"):
+        refined_options(o, "run", "auto")
+    cases = {
+        ("run", "soft"): RefineOrder.INTERVALS,
+        ("run", "rigid"): RefineOrder.DEGREE,
+        ("walk", "soft"): RefineOrder.DEGREE,
+        ("walk", "rigid"): RefineOrder.DEGREE,
+    }
+    for (gait, actuation), expected in cases.items():
+        assert refine_order("auto", GaitRequest(gait, actuation, 0.4, 0.01)) is expected
+        for given in ("degree", "intervals"):  # an explicit order stays
+            assert refine_order(given, GaitRequest(gait, actuation, 0.4, 0.01)).value == given
+    with pytest.raises(ProblemDefinitionError, match=r"refinement order 'width'.*'intervals'"):
+        Refinement(order="width")
+
+
+def test_a_soft_run_is_refined_on_twice_the_intervals_at_its_degree(monkeypatch):
+    """The default order on a soft run: its springs on the mesh cap on (6, 30) and (12, 60)
+    intervals, free on (24, 120), which agrees with (12, 60): three solves, all at degree 3;
+    with the order 'degree' the second solve is degree 5 on (6, 30)."""
+    import biped_opt.gaits.refine as refine
+
+    seen = []
+
+    def fake_solve(robot, request, options, solver=None, warm_start=None, verify=True):
+        iv = options.phase_intervals("run")
+        seen.append((iv, options.degree))
+        cap = 10.0 * sum(iv) * options.degree  # grows with the mesh
+        on_cap = cap < 2000.0
+        meta = {
+            "status": "optimal",
+            "gait": "run",
+            "cot": {36: 0.238, 72: 0.1853}.get(sum(iv), 0.1850),
+            "stiffness": {"hip": 10.4},
+            "active_bounds": {
+                "stiffness": {
+                    "hip": {"active": "upper" if on_cap else None, "upper": cap, "lower": 1.0}
+                }
+            },
+            "verification": {"resim_drift_local": 1e-4, "loop_gap": 1e-14},
+        }
+        return GaitResult(meta=meta, solution=None)
+
+    monkeypatch.setattr(refine, "solve_gait", fake_solve)
+    request = refine.GaitRequest("run", "soft", 0.25, 0.01)
+    checked = Refinement(max_rounds=4, mesh_check=True)
+    r = refine.solve_resolved(None, request, GaitOptions(), refinement=checked)
+    assert seen == [((6, 30), 3), ((12, 60), 3), ((24, 120), 3)]
+    assert r.meta["refine_order"] == "intervals" and r.meta["mesh_independent"]
+    seen.clear()
+    by_degree = Refinement(max_rounds=1, mesh_check=True, order="degree")
+    r = refine.solve_resolved(None, request, GaitOptions(), refinement=by_degree)
+    assert seen == [((6, 30), 3), ((6, 30), 5)] and r.meta["refine_order"] == "degree"
+
+
+def test_the_study_settings_keep_the_refinement_order():
+    from biped_opt.errors import ProblemDefinitionError
+    from biped_opt.study.settings import StudySettings
+    from biped_opt.vocabulary import RefineOrder
+
+    s = StudySettings(refine_order="intervals")
+    assert s.refine_order is RefineOrder.INTERVALS
+    assert StudySettings.from_dict(s.to_dict()) == s
+    older = s.to_dict()
+    del older["refine_order"]  # a folder written before the option: the default order
+    assert StudySettings.from_dict(older).refine_order is RefineOrder.AUTO
+    with pytest.raises(ProblemDefinitionError, match="refine_order"):
+        StudySettings(refine_order="mesh")

@@ -286,3 +286,6 @@ def test_the_report_says_how_the_meshes_were_chosen():
     refined = _mesh_policy({"refine": True, "mesh_check": False})
     assert "each case is refined" in refined and "mesh-checked" not in refined
     assert "(mesh-checked)" in _mesh_policy({"refine": True, "mesh_check": True})
+    assert "a soft run twice the intervals" in refined  # the default order, also when unnamed
+    by_degree = _mesh_policy({"refine": True, "refine_order": "degree"})
+    assert "degree 5, then twice the intervals" in by_degree and "soft run" not in by_degree

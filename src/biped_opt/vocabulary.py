@@ -16,6 +16,7 @@ __all__ = [
     "Backend",
     "FootKind",
     "Gait",
+    "RefineOrder",
     "RotorInertia",
     "Status",
     "Vocabulary",
@@ -92,6 +93,20 @@ class RotorInertia(Vocabulary):
 
     LINK = "link"
     ARMATURE = "armature"
+
+
+class RefineOrder(Vocabulary):
+    """Which resolution a mesh refinement (:mod:`biped_opt.gaits.refine`) raises first.
+
+    * ``DEGREE``: the collocation degree to 5, then twice the intervals of every phase.
+    * ``INTERVALS``: twice the intervals of every phase at the given degree.
+    * ``AUTO``: ``INTERVALS`` for a series-elastic run, ``DEGREE`` for every other gait (the
+      orders that converged on the measured cases, :mod:`biped_opt.gaits.refine`).
+    """
+
+    AUTO = "auto"
+    DEGREE = "degree"
+    INTERVALS = "intervals"
 
 
 class Status(Vocabulary):

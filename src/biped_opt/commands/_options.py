@@ -18,7 +18,7 @@ from biped_opt.model.loader import load_robot
 from biped_opt.model.robot import Robot
 from biped_opt.model.robot_spec import FOOT_SYNTAX, PAIR_SYNTAX, robot_arguments
 from biped_opt.results.robot import load_result_robot
-from biped_opt.vocabulary import Backend, RotorInertia
+from biped_opt.vocabulary import Backend, RefineOrder, RotorInertia
 
 DEGREES = (1, 2, 3, 4, 5)
 """Collocation degrees accepted on the command line: those the transcription is tested with
@@ -163,6 +163,19 @@ ACTUATOR_OPTIONS = (
     ("--torque-limit", "symmetric torque limit [N m]"),
 )
 """The actuator options: flag and what its value is."""
+
+
+def add_refine_order_argument(parser: argparse.ArgumentParser) -> None:
+    """``--refine-order``: what each mesh refinement round raises first
+    (:class:`~biped_opt.vocabulary.RefineOrder`)."""
+    parser.add_argument(
+        "--refine-order",
+        choices=[o.value for o in RefineOrder],
+        default=RefineOrder.AUTO.value,
+        help="what each mesh refinement round raises first: 'degree' (to 5, then twice the "
+        "intervals), 'intervals' (twice the intervals at the given degree) or 'auto' (the "
+        "default: intervals for a soft run, degree for every other gait)",
+    )
 
 
 def add_robot_arguments(parser: argparse.ArgumentParser, positional: bool = False) -> None:

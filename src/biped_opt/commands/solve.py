@@ -17,8 +17,9 @@ the nearest speed and clearance, then the lowest CoT; biped_opt.results.library)
 With --refine the mesh is refined until no stiffness sits on a mesh-derived cap, the
 re-simulation drift is <= 1e-3 and the loops close within 1e-8 m (biped_opt.gaits.refine;
 minutes for a soft gait), with
---refine --mesh-check also (degree 5 first, then twice the intervals) until twice the
-intervals at the same degree change the result by < 1 % (CoT) and < 5 % (stiffness).  Without
+--refine --mesh-check also until twice the intervals at the same degree change the result by
+< 1 % (CoT) and < 5 % (stiffness).  Each round raises the degree to 5 first, then doubles the
+intervals; a soft run doubles the intervals at its degree instead (--refine-order).  Without
 --refine the verdict names a stiffness that sits on such a cap (then the stiffness and the cost
 depend on the mesh).  `biped-opt study` refines by default.
 
@@ -49,6 +50,7 @@ from pathlib import Path
 from biped_opt.commands._options import (
     add_discretisation_arguments,
     add_model_arguments,
+    add_refine_order_argument,
     add_robot_arguments,
     intervals_from_args,
     load_robot_from_args,
@@ -117,10 +119,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mesh-check",
         action="store_true",
-        help="with --refine: go on refining (degree 5 first, then twice the intervals) until "
+        help="with --refine: go on refining (in --refine-order) until "
         "twice the intervals at the same degree change the CoT by < 1 %% and every stiffness "
         "by < 5 %% (up to 4 rounds; tens of minutes for a soft gait)",
     )
+    add_refine_order_argument(parser)
     parser.add_argument(
         "--time-limit",
         type=positive_seconds,
@@ -211,7 +214,9 @@ def _solve(
             return solve(problem, solver, warm_start=warm, verify=not args.no_verify)
         request = GaitRequest(args.gait, args.actuation, args.speed, args.clearance)
         refinement = (
-            Refinement(max_rounds=MESH_CHECK_ROUNDS, mesh_check=True) if args.mesh_check else None
+            Refinement(max_rounds=MESH_CHECK_ROUNDS, mesh_check=True, order=args.refine_order)
+            if args.mesh_check
+            else Refinement(order=args.refine_order)
         )
         return solve_resolved(robot, request, options, solver, warm, refinement)
 

@@ -87,6 +87,7 @@ from pathlib import Path
 from biped_opt.commands._options import (
     add_discretisation_arguments,
     add_model_arguments,
+    add_refine_order_argument,
     add_robot_arguments,
     intervals_from_args,
     model_options_from_args,
@@ -140,10 +141,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mesh-check",
         action="store_true",
-        help="also refine every case (degree 5 first, then twice the intervals) until twice "
+        help="also refine every case (in --refine-order) until twice "
         "the intervals at the same degree change its CoT by < 1 %% and every stiffness by "
         "< 5 %% (up to 4 rounds; a soft case then takes tens of minutes)",
     )
+    add_refine_order_argument(parser)
     parser.add_argument(
         "--no-progress",
         action="store_true",
@@ -268,6 +270,7 @@ def _settings(args: argparse.Namespace, ro: dict) -> StudySettings:
         backend=args.backend,
         refine=not args.no_refine,
         mesh_check=args.mesh_check,
+        refine_order=args.refine_order,
         **model_options_from_args(args),
     )
 

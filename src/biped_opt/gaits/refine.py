@@ -29,6 +29,14 @@ collocation degree first (Radau degree 3 -> 5 resolves ``omega h`` up to 3.83 in
 at a per-interval error of 1e-3, a 7.4 times higher stiffness cap for 5/3 of the variables),
 then doubles the intervals of both phases (4 times the cap for twice the variables).
 
+A series-elastic run doubles its intervals at its degree instead (:class:`RefineOrder`, the
+``auto`` order of :func:`refine_order`): at 0.25 m/s, f_h = 0.01 m its default (6, 30) degree-3
+solve is optimal at CoT 0.238 with all three stiffnesses on their caps (k = 5.0 / 4.6 / 2.0
+N m/rad); at degree 5 on (6, 30) its stiffness-released stage does not converge in 30 minutes,
+while on (12, 60) at degree 3, warm-started from it, it is optimal in 180 iterations (3.5
+minutes): CoT 0.1853, k = 10.4 / 17.5 N m/rad at the hip and knee inside their caps, the ankle
+(8.0) on its cap, drift 2.1e-3, loop gap 1.5e-14 m.
+
 :func:`mesh_check` re-solves a result on a mesh with twice the intervals and reports the
 relative changes of the cost and of the stiffness: a result is mesh-independent when they are
 below :data:`MESH_COST_TOLERANCE` and :data:`MESH_STIFFNESS_TOLERANCE`.
@@ -40,12 +48,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
+from biped_opt.errors import ProblemDefinitionError
 from biped_opt.gaits.builder import GaitOptions
 from biped_opt.gaits.solve import GaitRequest, solve_gait
 from biped_opt.ocp import SolverOptions, time_budget
 from biped_opt.results import GaitResult
 from biped_opt.results.verification import LOOP_GAP_LIMIT
-from biped_opt.vocabulary import Gait, Status, is_converged
+from biped_opt.vocabulary import Actuation, Gait, RefineOrder, Status, is_converged
 
 RESOLVED_DRIFT = 1e-3
 """Largest local re-simulation drift of a resolved gait (state units, see verify)."""
@@ -71,15 +80,22 @@ class Refinement:
     Attributes:
         max_rounds: largest number of re-solves after the first solve.
         drift_limit: local re-simulation drift that triggers a refinement.
-        mesh_check: also refine (the degree to :data:`MAX_DEGREE` first, then twice the
-            intervals) until the last solve agrees with the one on half its intervals at the
-            same degree within :data:`MESH_COST_TOLERANCE` and
+        mesh_check: also refine until the last solve agrees with the one on half its
+            intervals at the same degree within :data:`MESH_COST_TOLERANCE` and
             :data:`MESH_STIFFNESS_TOLERANCE`.
+        order: which resolution each round raises first (:class:`RefineOrder`; a string value
+            is parsed): ``degree`` (to :data:`MAX_DEGREE`, then twice the intervals),
+            ``intervals`` (twice the intervals at the given degree) or ``auto`` (intervals for
+            a series-elastic run, degree otherwise: :func:`refine_order`).
     """
 
     max_rounds: int = 2
     drift_limit: float = RESOLVED_DRIFT
     mesh_check: bool = False
+    order: RefineOrder = RefineOrder.AUTO
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "order", RefineOrder.parse(self.order, "refinement order"))
 
 
 def capped_stiffness(result: GaitResult, options: GaitOptions) -> list[str]:
@@ -100,10 +116,31 @@ def _drift(result: GaitResult) -> float:
     return float("inf") if d is None else float(d)
 
 
-def refined_options(options: GaitOptions, gait: Gait | str) -> GaitOptions:
-    """The next finer discretisation: degree up to :data:`MAX_DEGREE`, then twice the
-    intervals of both phases."""
-    if options.degree < MAX_DEGREE:
+def refine_order(order: RefineOrder | str, request: GaitRequest) -> RefineOrder:
+    """The order a refinement of ``request`` follows: ``auto`` becomes ``intervals`` for a
+    series-elastic run and ``degree`` for every other gait (module docstring: the measured
+    cases); ``degree`` and ``intervals`` stay."""
+    order = RefineOrder.parse(order, "refinement order")
+    if order is not RefineOrder.AUTO:
+        return order
+    soft_run = Gait(request.gait) is Gait.RUN and Actuation(request.actuation) is Actuation.SOFT
+    return RefineOrder.INTERVALS if soft_run else RefineOrder.DEGREE
+
+
+def refined_options(
+    options: GaitOptions, gait: Gait | str, order: RefineOrder | str = RefineOrder.DEGREE
+) -> GaitOptions:
+    """The next finer discretisation: with ``order`` ``degree`` the degree up to
+    :data:`MAX_DEGREE`, then twice the intervals of every phase; with ``intervals`` twice the
+    intervals of every phase at the same degree (``auto`` is resolved by
+    :func:`refine_order` first)."""
+    order = RefineOrder.parse(order, "refinement order")
+    if order is RefineOrder.AUTO:
+        raise ProblemDefinitionError(
+            "refined_options needs the order 'degree' or 'intervals'; resolve 'auto' with "
+            "refine_order(order, request) first"
+        )
+    if order is RefineOrder.DEGREE and options.degree < MAX_DEGREE:
         return replace(options, degree=MAX_DEGREE)
     return replace(options, intervals=_doubled(options, gait))
 
@@ -201,6 +238,7 @@ def solve_resolved(
         the tolerances of the solve on half its intervals: ``meta["mesh_independent"]``).
     """
     refinement = refinement or Refinement()
+    order = refine_order(refinement.order, request)
     t0 = time.perf_counter()
     warm_failed = None  # status of this round's warm-started solve when it failed
     if resume is not None:  # the rounds so far are the checkpoint's; its last one is re-judged
@@ -233,8 +271,8 @@ def solve_resolved(
             on_round(result)
         if time_budget.remaining() == 0.0:  # the solves of a finer mesh would not start
             break
-        # the degree first (also for the mesh check), then twice the intervals
-        options = refined_options(options, request.gait)
+        # the degree first (also for the mesh check), then twice the intervals; or intervals
+        options = refined_options(options, request.gait, order)
         t0 = time.perf_counter()
         seed = result if result.success else None  # after a failure: the default start
         result = solve_gait(robot, request, options, solver, warm_start=seed, verify=True)
@@ -244,6 +282,7 @@ def solve_resolved(
             warm_failed = str(result.status)
             result = solve_gait(robot, request, options, solver, warm_start=None, verify=True)
     result.meta["mesh_refinement"] = history
+    result.meta["refine_order"] = order.value
     resolved = result.status is Status.OPTIMAL and not history[-1]["refine_because"]
     result.meta["resolved"] = bool(resolved)
     if refinement.mesh_check:

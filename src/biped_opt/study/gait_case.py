@@ -200,9 +200,9 @@ def solve_case(
     request = GaitRequest(case.gait, case.actuation, case.speed, case.clearance)
     if settings.refine and settings.verify:  # refinement judges the verified drift
         refinement = (
-            Refinement(max_rounds=MESH_CHECK_ROUNDS, mesh_check=True)
+            Refinement(max_rounds=MESH_CHECK_ROUNDS, mesh_check=True, order=settings.refine_order)
             if settings.mesh_check
-            else None
+            else Refinement(order=settings.refine_order)
         )
         folder = None if checkpoint is None else Path(checkpoint)
         resume = None if folder is None else _load_checkpoint(folder)

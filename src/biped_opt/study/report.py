@@ -223,8 +223,17 @@ def _mesh_policy(settings: Mapping[str, Any]) -> str:
     """How the study's meshes were chosen, from its settings (``refine``, ``mesh_check``)."""
     if not settings.get("refine", True):
         return "as given above for every case (no refinement)"
+    order = settings.get("refine_order", "auto")
+    how = {
+        "degree": "degree 5, then twice the intervals",
+        "intervals": "twice the intervals at the given degree",
+    }.get(
+        order,
+        "a soft run twice the intervals at the given degree, every other gait degree 5 "
+        "first, then twice the intervals",
+    )
     text = (
-        "the above is the first mesh; each case is refined (degree 5, then twice the intervals) "
+        f"the above is the first mesh; each case is refined ({how}) "
         "until no stiffness sits on a mesh cap, the local drift is <= 1e-3 and the loops close"
     )
     if settings.get("mesh_check"):

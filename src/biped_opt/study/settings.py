@@ -13,7 +13,7 @@ from biped_opt.model import Robot
 from biped_opt.model.loader import load_robot
 from biped_opt.model.loop_levers import check_lever_scale
 from biped_opt.model.robot_spec import robot_arguments
-from biped_opt.vocabulary import Backend, RotorInertia
+from biped_opt.vocabulary import Backend, RefineOrder, RotorInertia
 
 __all__ = ["SETTINGS_FILE", "StudySettings", "clear_robot_cache", "load_study_robot"]
 
@@ -51,6 +51,9 @@ class StudySettings:
             ``verify``).
         mesh_check: with ``refine``, also refine until twice the intervals change the CoT by
             < 1 % and every stiffness by < 5 % (:class:`~biped_opt.gaits.refine.Refinement`).
+        refine_order: which resolution the refinement raises first
+            (:class:`~biped_opt.vocabulary.RefineOrder`: ``auto``, the default, doubles the
+            intervals of a soft run and raises the degree of every other gait first).
     """
 
     robot: str = "softlegs"
@@ -74,6 +77,7 @@ class StudySettings:
     resolution: float | None = GaitOptions.resolution
     refine: bool = True
     mesh_check: bool = False
+    refine_order: RefineOrder = RefineOrder.AUTO
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "feet", tuple(self.feet))
@@ -81,6 +85,9 @@ class StudySettings:
         object.__setattr__(self, "backend", Backend.parse(self.backend, "backend"))
         object.__setattr__(
             self, "rotor_inertia", RotorInertia.parse(self.rotor_inertia, "rotor_inertia")
+        )
+        object.__setattr__(
+            self, "refine_order", RefineOrder.parse(self.refine_order, "refine_order")
         )
         for name in _ACTUATOR_OPTIONS:
             object.__setattr__(self, name, tuple(getattr(self, name)))
