@@ -108,3 +108,43 @@ def test_a_result_without_duals_is_a_primal_start(robot, monkeypatch):
         gp = build_gait(robot, "walk", "rigid", 0.42, 0.01, MESH)
         assert gait_solve.solve(gp, warm_start=seed, verify=False).status.converged
     assert calls == [["warm_start"], ["initial_guess"]]
+
+
+class _FirstStage(Exception):
+    """Ends a solve once its first stage's name is known."""
+
+
+def _first_stage(monkeypatch, robot, options, warm_start) -> str:
+    """The name of the first stage of a soft walk solved from ``warm_start``."""
+    import biped_opt.ocp.staged as ocp_staged
+    from biped_opt.gaits.solve import GaitRequest, solve_gait
+
+    names = []
+
+    def spy(nlp, opts, x0, warm, stages, calls, name, *args, **kwargs):
+        names.append(name)
+        raise _FirstStage
+
+    with monkeypatch.context() as m, pytest.raises(_FirstStage):
+        m.setattr(ocp_staged, "solve_stage", spy)
+        request = GaitRequest("walk", "soft", 0.4, 0.01)
+        solve_gait(robot, request, options, warm_start=warm_start, verify=False)
+    return names[0]
+
+
+def test_a_soft_solution_on_another_mesh_starts_with_its_stiffness_free(
+    robot, rigid_solution, monkeypatch
+):
+    """A start of the soft actuation (another mesh, no duals) carries a stiffness: the first
+    stage leaves it free; a rigid start lifted into the soft states carries only a guess of it:
+    the first stage fixes it (and so it does for both with SOLUTION_START_RELEASES_STIFFNESS
+    off)."""
+    import biped_opt.gaits.solve as gait_solve
+
+    soft_other = build_gait(robot, "walk", "soft", 0.4, 0.01, OTHER)
+    soft = lift_across_actuations(soft_other, rigid_solution)  # a soft Solution on (8, 4)
+    fixed = "fixed durations and stiffness"
+    assert _first_stage(monkeypatch, robot, MESH, soft) == "fixed durations"
+    assert _first_stage(monkeypatch, robot, OTHER, rigid_solution) == fixed
+    monkeypatch.setattr(gait_solve, "SOLUTION_START_RELEASES_STIFFNESS", False)
+    assert _first_stage(monkeypatch, robot, MESH, soft) == fixed

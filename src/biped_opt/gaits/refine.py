@@ -35,7 +35,10 @@ solve is optimal at CoT 0.238 with all three stiffnesses on their caps (k = 5.0 
 N m/rad); at degree 5 on (6, 30) its stiffness-released stage does not converge in 30 minutes,
 while on (12, 60) at degree 3, warm-started from it, it is optimal in 180 iterations (3.5
 minutes): CoT 0.1853, k = 10.4 / 17.5 N m/rad at the hip and knee inside their caps, the ankle
-(8.0) on its cap, drift 2.1e-3, loop gap 1.5e-14 m.
+(8.0) on its cap, drift 2.1e-3, loop gap 1.5e-14 m.  On (24, 120), warm-started from that, no
+stiffness binds (k = 10.4 / 16.9 / 8.4 N m/rad, 0.4 / 3.0 / 3.8 % from (12, 60)) and the CoT
+is 0.1820, 1.8 % below (12, 60) (acceptable after 1990 iterations, 31 minutes; drift 5.1e-5,
+loop gap 4.2e-8 m).
 
 :func:`mesh_check` re-solves a result on a mesh with twice the intervals and reports the
 relative changes of the cost and of the stiffness: a result is mesh-independent when they are

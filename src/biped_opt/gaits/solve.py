@@ -93,6 +93,14 @@ at 0.1222 in 48 iterations with the default push and at 0.1007 in 26 with 1e-8 (
 alone: 0.1222 again).  Starts without a solution (the default guess, a lifted rigid gait) keep
 IPOPT's default."""
 
+SOLUTION_START_RELEASES_STIFFNESS = True
+"""A soft gait started from a solution of its own actuation on another mesh (a refinement
+round, a library gait) is solved with its stiffness free from the first stage, instead of
+first with it fixed at the start's value (which a start without a solution needs: a lifted
+rigid gait carries no stiffness optimum).  Measured on the soft run at 0.25 m/s, f_h = 0.01 m,
+(12, 60) intervals at degree 3 from its (6, 30) optimum: the same optimum (CoT 0.1853013,
+every stiffness to 4 digits) in 68 iterations and 86 s instead of 116 + 64 and 213 s."""
+
 ADAPTIVE_ATTEMPT_ITERATIONS = 600
 """Iteration cap of a stage's first attempt with the adaptive barrier strategy when a monotone
 retry follows.  Which strategy converges depends on round-off: at 0.4 m/s, f_h 0.01 m the soft
@@ -198,10 +206,11 @@ def staged_solve(
     stages: list | None = None,
     max_switch_steps: int = 6,
     start_push: float | None = None,
+    solution_start: bool = False,
 ) -> Solution:
     """Solve a gait NLP in stages that IPOPT handles well, then optimise the switching time
-    (:func:`biped_opt.ocp.staged.staged_solve`; without ``warm_start`` a soft gait's stiffness
-    is fixed in the first stage).
+    (:func:`biped_opt.ocp.staged.staged_solve`; a soft gait started from neither a dual warm
+    start nor a solution of its own actuation has its stiffness fixed in the first stage).
 
     Measured on SoftLegs walking (24, 8): with the phase durations free IPOPT needs 672
     iterations for the rigid gait from the default guess (and fails on (32, 10) with
@@ -217,11 +226,15 @@ def staged_solve(
         max_switch_steps: largest number of outer t_s steps.
         start_push: IPOPT's bound push of the first stage started from ``initial_guess``
             (:func:`biped_opt.ocp.staged.staged_solve`; None: the solver's).
+        solution_start: ``initial_guess`` is a solution of this actuation (another mesh, no
+            usable duals): its stiffness is optimal there, so a soft gait is solved with it
+            free from the first stage (:data:`SOLUTION_START_RELEASES_STIFFNESS`).
 
     Returns:
         The final :class:`Solution`, with ``iterations`` and timings summed over the stages.
     """
-    cold_soft = gp.actuation is Actuation.SOFT and warm_start is None
+    own = solution_start and initial_guess is not None and SOLUTION_START_RELEASES_STIFFNESS
+    cold_soft = gp.actuation is Actuation.SOFT and warm_start is None and not own
     return ocp_staged.staged_solve(
         gp.nlp,
         solver,
@@ -271,7 +284,8 @@ def solve(
         # None: written into problem.nlp.guess (same mesh)
         seed = lift_across_actuations(problem, seed)
     # a solution of this actuation (another mesh, no duals) is started where it is
-    push = PRIMAL_START_BOUND_PUSH if seed is not None and seed is own else None
+    own_start = seed is not None and seed is own
+    push = PRIMAL_START_BOUND_PUSH if own_start else None
     homotopy = None
     stages: list[dict] = []
     if not warm_started and problem.actuation is Actuation.SOFT:
@@ -281,7 +295,14 @@ def solve(
         # same layout (a neighbouring speed or clearance): primal and dual warm start
         solution = staged_solve(problem, solver, warm_start=seed, stages=stages)
     else:
-        solution = staged_solve(problem, solver, initial_guess=seed, stages=stages, start_push=push)
+        solution = staged_solve(
+            problem,
+            solver,
+            initial_guess=seed,
+            stages=stages,
+            start_push=push,
+            solution_start=own_start,
+        )
     meta = describe_solution(problem, solution)
     meta["robot_record"] = robot_record(problem.robot)
     meta["build_time_s"] = problem.build_time_s
