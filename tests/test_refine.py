@@ -515,7 +515,8 @@ def test_the_study_settings_keep_the_refinement_order():
     assert s.refine_order is RefineOrder.INTERVALS
     assert StudySettings.from_dict(s.to_dict()) == s
     older = s.to_dict()
-    del older["refine_order"]  # a folder written before the option: the default order
-    assert StudySettings.from_dict(older).refine_order is RefineOrder.AUTO
+    del older["refine_order"]  # a folder written before the option: refined degree first
+    assert StudySettings.from_dict(older).refine_order is RefineOrder.DEGREE
+    assert StudySettings.from_dict(StudySettings().to_dict()).refine_order is RefineOrder.AUTO
     with pytest.raises(ProblemDefinitionError, match="refine_order"):
         StudySettings(refine_order="mesh")

@@ -277,6 +277,12 @@ def test_a_folder_written_before_a_setting_existed_resumes(tmp_path):
     _check_settings_file(tmp_path, settings)  # no error
     with pytest.raises(ProblemDefinitionError, match="foot_length_scale"):
         _check_settings_file(tmp_path, StudySettings(intervals=(10, 4), foot_length_scale=0.8))
+    # a folder from before the refinement order refined every gait degree first
+    del old["refine_order"]
+    (tmp_path / SETTINGS_FILE).write_text(json.dumps(old))
+    with pytest.raises(ProblemDefinitionError, match=r"'refine_order': \('degree', 'auto'\)"):
+        _check_settings_file(tmp_path, settings)
+    _check_settings_file(tmp_path, StudySettings(intervals=(10, 4), refine_order="degree"))
 
 
 def test_the_report_says_how_the_meshes_were_chosen():
@@ -286,6 +292,7 @@ def test_the_report_says_how_the_meshes_were_chosen():
     refined = _mesh_policy({"refine": True, "mesh_check": False})
     assert "each case is refined" in refined and "mesh-checked" not in refined
     assert "(mesh-checked)" in _mesh_policy({"refine": True, "mesh_check": True})
-    assert "a soft run twice the intervals" in refined  # the default order, also when unnamed
-    by_degree = _mesh_policy({"refine": True, "refine_order": "degree"})
-    assert "degree 5, then twice the intervals" in by_degree and "soft run" not in by_degree
+    by_order = _mesh_policy({"refine": True, "refine_order": "auto"})
+    assert "a soft run twice the intervals" in by_order  # the default order
+    for older in (refined, _mesh_policy({"refine": True, "refine_order": "degree"})):
+        assert "degree 5, then twice the intervals" in older and "soft run" not in older

@@ -135,16 +135,16 @@ def _first_stage(monkeypatch, robot, options, warm_start) -> str:
 def test_a_soft_solution_on_another_mesh_starts_with_its_stiffness_free(
     robot, rigid_solution, monkeypatch
 ):
-    """A start of the soft actuation (another mesh, no duals) carries a stiffness: the first
-    stage leaves it free; a rigid start lifted into the soft states carries only a guess of it:
-    the first stage fixes it (and so it does for both with SOLUTION_START_RELEASES_STIFFNESS
-    off)."""
+    """With SOLUTION_START_RELEASES_STIFFNESS a start of the soft actuation (another mesh, no
+    duals), which carries a stiffness, leaves it free in the first stage; a rigid start lifted
+    into the soft states carries only a guess of it and the first stage fixes it.  By default
+    (off) both fix it first."""
     import biped_opt.gaits.solve as gait_solve
 
     soft_other = build_gait(robot, "walk", "soft", 0.4, 0.01, OTHER)
     soft = lift_across_actuations(soft_other, rigid_solution)  # a soft Solution on (8, 4)
     fixed = "fixed durations and stiffness"
+    assert _first_stage(monkeypatch, robot, MESH, soft) == fixed
+    monkeypatch.setattr(gait_solve, "SOLUTION_START_RELEASES_STIFFNESS", True)
     assert _first_stage(monkeypatch, robot, MESH, soft) == "fixed durations"
     assert _first_stage(monkeypatch, robot, OTHER, rigid_solution) == fixed
-    monkeypatch.setattr(gait_solve, "SOLUTION_START_RELEASES_STIFFNESS", False)
-    assert _first_stage(monkeypatch, robot, MESH, soft) == fixed

@@ -93,13 +93,16 @@ at 0.1222 in 48 iterations with the default push and at 0.1007 in 26 with 1e-8 (
 alone: 0.1222 again).  Starts without a solution (the default guess, a lifted rigid gait) keep
 IPOPT's default."""
 
-SOLUTION_START_RELEASES_STIFFNESS = True
-"""A soft gait started from a solution of its own actuation on another mesh (a refinement
-round, a library gait) is solved with its stiffness free from the first stage, instead of
-first with it fixed at the start's value (which a start without a solution needs: a lifted
-rigid gait carries no stiffness optimum).  Measured on the soft run at 0.25 m/s, f_h = 0.01 m,
-(12, 60) intervals at degree 3 from its (6, 30) optimum: the same optimum (CoT 0.1853013,
-every stiffness to 4 digits) in 68 iterations and 86 s instead of 116 + 64 and 213 s."""
+SOLUTION_START_RELEASES_STIFFNESS = False
+"""Whether a soft gait started from a solution of its own actuation on another mesh (a
+refinement round, a library gait) is solved with its stiffness free from the first stage
+instead of first with it fixed at the start's value (as a start without a solution is: a lifted
+rigid gait carries no stiffness optimum).  Off: on the soft run at 0.25 m/s, f_h = 0.01 m, at
+degree 3, the free start reaches the same optimum on (12, 60) from the (6, 30) one (CoT
+0.1853013, every stiffness to 4 digits) in 68 iterations and 86 s instead of 116 + 64 and
+213 s, but on (24, 120) from that (12, 60) optimum another, 14 % dearer one (optimal in 103
+iterations, 287 s: CoT 0.2069, k = 49 / 68 / 31 N m/rad, drift 2.1e-3) where the fixed start
+ends at 0.1820 (k = 10.4 / 16.9 / 8.4 N m/rad, acceptable after 1990 iterations, 31 minutes)."""
 
 ADAPTIVE_ATTEMPT_ITERATIONS = 600
 """Iteration cap of a stage's first attempt with the adaptive barrier strategy when a monotone
@@ -227,8 +230,8 @@ def staged_solve(
         start_push: IPOPT's bound push of the first stage started from ``initial_guess``
             (:func:`biped_opt.ocp.staged.staged_solve`; None: the solver's).
         solution_start: ``initial_guess`` is a solution of this actuation (another mesh, no
-            usable duals): its stiffness is optimal there, so a soft gait is solved with it
-            free from the first stage (:data:`SOLUTION_START_RELEASES_STIFFNESS`).
+            usable duals): with :data:`SOLUTION_START_RELEASES_STIFFNESS` a soft gait is
+            then solved with its stiffness free from the first stage.
 
     Returns:
         The final :class:`Solution`, with ``iterations`` and timings summed over the stages.

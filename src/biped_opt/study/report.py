@@ -223,7 +223,7 @@ def _mesh_policy(settings: Mapping[str, Any]) -> str:
     """How the study's meshes were chosen, from its settings (``refine``, ``mesh_check``)."""
     if not settings.get("refine", True):
         return "as given above for every case (no refinement)"
-    order = settings.get("refine_order", "auto")
+    order = settings.get("refine_order", "degree")  # older folders: degree first
     how = {
         "degree": "degree 5, then twice the intervals",
         "intervals": "twice the intervals at the given degree",

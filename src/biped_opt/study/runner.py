@@ -68,7 +68,8 @@ def _check_settings_file(out: Path, settings: StudySettings) -> None:
         except ValueError:
             theirs = None
         if isinstance(theirs, dict):
-            # a folder written before a setting existed holds that setting's default
+            # a folder written before a setting existed holds the value it was solved with
+            # (the setting's default, or what from_dict reads for it)
             try:
                 theirs = StudySettings.from_dict(theirs).to_dict()
             except (TypeError, ValueError, ProblemDefinitionError):

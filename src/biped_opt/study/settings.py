@@ -53,7 +53,9 @@ class StudySettings:
             < 1 % and every stiffness by < 5 % (:class:`~biped_opt.gaits.refine.Refinement`).
         refine_order: which resolution the refinement raises first
             (:class:`~biped_opt.vocabulary.RefineOrder`: ``auto``, the default, doubles the
-            intervals of a soft run and raises the degree of every other gait first).
+            intervals of a soft run and raises the degree of every other gait first; a
+            settings file without it was written when every gait refined degree first, and
+            :meth:`from_dict` reads it as ``degree``).
     """
 
     robot: str = "softlegs"
@@ -130,6 +132,8 @@ class StudySettings:
     def from_dict(cls, data: Mapping[str, Any]) -> StudySettings:
         """Inverse of :meth:`to_dict`."""
         d = dict(data)
+        # a folder written before the option refined every gait degree first
+        d.setdefault("refine_order", RefineOrder.DEGREE.value)
         if d.get("intervals") is not None:
             d["intervals"] = tuple(d["intervals"])
         d["feet"] = tuple(d.get("feet") or ())
