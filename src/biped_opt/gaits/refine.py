@@ -38,7 +38,9 @@ minutes): CoT 0.1853, k = 10.4 / 17.5 N m/rad at the hip and knee inside their c
 (8.0) on its cap, drift 2.1e-3, loop gap 1.5e-14 m.  On (24, 120), warm-started from that, no
 stiffness binds (k = 10.4 / 16.9 / 8.4 N m/rad, 0.4 / 3.0 / 3.8 % from (12, 60)) and the CoT
 is 0.1820, 1.8 % below (12, 60) (acceptable after 1990 iterations, 31 minutes; drift 5.1e-5,
-loop gap 4.2e-8 m).
+loop gap 4.2e-8 m).  At 0.5 m/s the same rounds end optimal and resolved on (24, 120): CoT
+0.2065, 0.1828, 0.1817 on (6, 30), (12, 60), (24, 120), the last two 0.57 % apart with the
+same stiffness (48.2 / 19.7 / 14.5 N m/rad).
 
 :func:`mesh_check` re-solves a result on a mesh with twice the intervals and reports the
 relative changes of the cost and of the stiffness: a result is mesh-independent when they are
