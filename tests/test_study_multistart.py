@@ -595,7 +595,7 @@ def test_solve_case_applies_the_cold_start_overrides(monkeypatch):
 
 
 def test_mesh_check_settings_reach_the_refinement(monkeypatch):
-    from biped_opt.gaits.refine import MESH_CHECK_ROUNDS
+    from biped_opt.gaits.refine import MESH_CHECK_ROUNDS, Refinement
     from biped_opt.study import gait_case
 
     seen = {}
@@ -607,14 +607,19 @@ def test_mesh_check_settings_reach_the_refinement(monkeypatch):
     monkeypatch.setattr(gait_case, "solve_resolved", fake_resolved)
     monkeypatch.setattr(gait_case, "load_study_robot", lambda name, settings: None)
     case = Case("walk", "soft", 0.3, 0.0)
-    for settings, expected in ((StudySettings(), None), (StudySettings(mesh_check=True), True)):
+    for settings, checked in (
+        (StudySettings(), False),
+        (StudySettings(mesh_check=True), True),
+        (StudySettings(refine_order="intervals"), False),
+    ):
         with pytest.raises(RuntimeError, match="stop here"):
             gait_case.solve_case(case, None, settings)
         r = seen["refinement"]
-        if expected is None:
-            assert r is None
-        else:
+        assert r.order is settings.refine_order  # the study's refinement order reaches it
+        if checked:
             assert r.mesh_check and r.max_rounds == MESH_CHECK_ROUNDS
+        else:  # the default budget
+            assert r == Refinement(order=settings.refine_order)
     with pytest.raises(ProblemDefinitionError, match="mesh_check refines further"):
         StudySettings(mesh_check=True, refine=False)
     assert StudySettings.from_dict({}).mesh_check is False
