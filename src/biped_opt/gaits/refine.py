@@ -276,7 +276,7 @@ def solve_resolved(
             on_round(result)
         if time_budget.remaining() == 0.0:  # the solves of a finer mesh would not start
             break
-        # the degree first (also for the mesh check), then twice the intervals; or intervals
+        # the next mesh in the refinement order (also for the mesh check)
         options = refined_options(options, request.gait, order)
         t0 = time.perf_counter()
         seed = result if result.success else None  # after a failure: the default start
