@@ -172,6 +172,39 @@ def test_sources_with_other_settings_are_refused(tmp_path):
     assert not (tmp_path / "m").exists()  # nothing written
 
 
+def test_another_refinement_order_merges_the_records_it_refined_alike(tmp_path, capsys):
+    auto = StudySettings(intervals=(6, 2), degree=3, refine_order="auto")
+    degree = StudySettings(intervals=(6, 2), degree=3, refine_order="degree")
+    soft_run = _case("run", "soft", 0.4)
+    a = _folder(tmp_path / "a", [_record(soft_run, 0.30)], auto)  # refined intervals first
+    old = [_record(_case("walk", "soft", 0.4), 0.2), _record(_case("run", "soft", 0.2), 0.25)]
+    b = _folder(tmp_path / "b", [*old, _record(soft_run, 0.10)], degree)
+
+    study = merge_studies(tmp_path / "m", [a, b])
+
+    # auto refines the soft walk degree first, as b did; b's soft runs were refined degree
+    # first where auto doubles the intervals: left out, even the cheaper 0.4 m/s one
+    assert study["cases"] == 2 and study["merge"]["duplicates"] == []
+    left = study["merge"]["left_out"]
+    assert [(e["case_id"], e["refined"], e["merged_order"]) for e in left] == [
+        ("run-soft-v0.200-f0.010", "degree", "intervals"),
+        (soft_run.id, "degree", "intervals"),
+    ]
+    assert json.loads((tmp_path / "m" / "settings.json").read_text())["refine_order"] == "auto"
+    rows = Table.from_csv(tmp_path / "m" / "summary.csv").rows
+    assert {r["case_id"]: r["cot"] for r in rows} == {soft_run.id: 0.30, old[0]["case_id"]: 0.2}
+    report = (tmp_path / "m" / "REPORT.md").read_text()
+    assert "2 records left out, refined in another order" in report
+
+    # the other way round every record was refined as `degree` says but a's soft run
+    merged = merge_studies(tmp_path / "m2", [b, a])
+    assert [e["case_id"] for e in merged["merge"]["left_out"]] == [soft_run.id]
+    assert merged["cases"] == 3
+
+    assert main(["merge", "--out", str(tmp_path / "m3"), str(a), str(b)]) == 0
+    assert "left out run-soft-v0.200-f0.010 from" in capsys.readouterr().out
+
+
 def test_bad_sources_and_outputs_get_clear_errors(tmp_path):
     a = _folder(tmp_path / "a", [_record(_case("walk", "rigid", 0.3), 0.2)])
     with pytest.raises(ProblemDefinitionError, match="at least one source"):

@@ -5,6 +5,11 @@ are copied) or a results table, a summary.csv (or a folder holding one but no ca
 study.json beside it gives the settings (each row becomes a case record marked
 `imported_from`; such a case has no gait in the merged folder).  All sources must have the same
 solve settings (robot, meshes, degree, model options); other settings are refused, naming them.
+The refinement order (--refine-order of `biped-opt study`) may differ: the merged folder takes
+the first source's, and a record whose case its source refined in another order than that one
+gives it is left out (named on the output and in merge.json), e.g. the soft runs of a `degree`
+folder merged after an `auto` one (`auto` refines a soft run on twice the intervals, every
+other gait degree first, as `degree` does).
 
 A case in several sources keeps the record that counts (converged, re-simulation checks
 passed) with the lowest CoT, else the first given; merge.json lists the others.  --out must be
@@ -50,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
         f"merged {study['cases']} cases from {len(merge['sources'])} sources into {args.out} "
         f"({len(merge['duplicates'])} in several sources)"
     )
+    for entry in merge.get("left_out", []):
+        print(f"left out {entry['case_id']} from {entry['source']}: {entry['reason']}")
     print_numbers(study)
     print(f"report: {args.out / study['report']}")
     return 0

@@ -125,10 +125,18 @@ def refine_order(order: RefineOrder | str, request: GaitRequest) -> RefineOrder:
     """The order a refinement of ``request`` follows: ``auto`` becomes ``intervals`` for a
     series-elastic run and ``degree`` for every other gait (module docstring: the measured
     cases); ``degree`` and ``intervals`` stay."""
+    return case_refine_order(order, request.gait, request.actuation)
+
+
+def case_refine_order(
+    order: RefineOrder | str, gait: Gait | str, actuation: Actuation | str
+) -> RefineOrder:
+    """:func:`refine_order` of a gait and actuation: ``auto`` becomes ``intervals`` for a
+    series-elastic run and ``degree`` otherwise; ``degree`` and ``intervals`` stay."""
     order = RefineOrder.parse(order, "refinement order")
     if order is not RefineOrder.AUTO:
         return order
-    soft_run = Gait(request.gait) is Gait.RUN and Actuation(request.actuation) is Actuation.SOFT
+    soft_run = Gait(gait) is Gait.RUN and Actuation(actuation) is Actuation.SOFT
     return RefineOrder.INTERVALS if soft_run else RefineOrder.DEGREE
 
 

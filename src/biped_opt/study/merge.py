@@ -17,10 +17,15 @@ A source is
   and ``imported_from``; such a case has no gait in the merged folder (no warm start, no
   snapshot figure, nothing to play).
 
-All sources must have the same solve settings.  A case found in several sources keeps one
-record: the one that counts (converged, re-simulation checks passed) with the lowest CoT, else
-the first given.  ``merge.json`` in the new folder names each source and, per duplicated case,
-the record kept and those left out.
+All sources must have the same solve settings, with one exception: the refinement order
+(``refine_order``).  The merged folder takes the first source's; a record of another source
+whose case that source refined in another order than the merged order gives it (``auto`` refines
+a soft run on twice the intervals and every other gait degree first:
+:func:`~biped_opt.gaits.refine.case_refine_order`) is left out, so that every merged record was
+refined as the folder's settings say.  A case found in several sources keeps one record: the
+one that counts (converged, re-simulation checks passed) with the lowest CoT, else the first
+given.  ``merge.json`` in the new folder names each source, per duplicated case the record kept
+and those not kept, and under ``left_out`` the records of another refinement order.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_opt.errors import ProblemDefinitionError, ResultFileError
+from biped_opt.gaits.refine import case_refine_order
 from biped_opt.results.files import read_json
 from biped_opt.study.analysis import usable
 from biped_opt.study.case_files import CASES_DIR, case_path, write_record
@@ -157,11 +163,16 @@ def read_source(path: str | os.PathLike, label: str | None = None) -> MergeSourc
     return MergeSource(path, label, "table", settings, records, None)
 
 
+_ORDER = "refine_order"
+
+
 def _check_same_settings(sources: Sequence[MergeSource]) -> StudySettings:
+    """The first source's settings; every other source must have the same, the refinement
+    order apart (:func:`_other_order`)."""
     first = sources[0]
-    mine = first.settings.to_dict()
+    mine = {k: v for k, v in first.settings.to_dict().items() if k != _ORDER}
     for other in sources[1:]:
-        theirs = other.settings.to_dict()
+        theirs = {k: v for k, v in other.settings.to_dict().items() if k != _ORDER}
         if theirs != mine:
             diff = {k: (mine.get(k), theirs.get(k)) for k in mine if mine.get(k) != theirs.get(k)}
             raise ProblemDefinitionError(
@@ -169,6 +180,29 @@ def _check_same_settings(sources: Sequence[MergeSource]) -> StudySettings:
                 f"(first, this one)) {diff}; only studies with the same settings merge"
             )
     return first.settings
+
+
+def _other_order(
+    source: MergeSource, record: Mapping[str, Any], settings: StudySettings
+) -> dict[str, Any] | None:
+    """Why ``record`` of ``source`` is left out of a folder with ``settings``: its case was
+    refined in another order than the folder's order gives it (``None``: it was not, or
+    nothing was refined)."""
+    if not settings.refine:
+        return None
+    case = Case.from_dict(record)
+    own = case_refine_order(source.settings.refine_order, case.gait, case.actuation)
+    merged = case_refine_order(settings.refine_order, case.gait, case.actuation)
+    if own is merged:
+        return None
+    return {
+        "case_id": case.id,
+        "source": source.label,
+        "refined": own.value,
+        "merged_order": merged.value,
+        "reason": f"refined {own.value} first; the merged folder's order "
+        f"{settings.refine_order.value!r} refines this case {merged.value} first",
+    }
 
 
 def _rank(record: Mapping[str, Any]) -> tuple[int, float]:
@@ -233,11 +267,12 @@ def merge_studies(
 
     Returns:
         The content of the merged folder's ``study.json`` (as :func:`run_study` returns it),
-        with ``merge``: the sources (path, kind, cases) and the duplicated cases.
+        with ``merge``: the sources (path, kind, cases), the duplicated cases and the records
+        left out for their refinement order (``left_out``).
 
     Raises:
         ProblemDefinitionError: no sources, ``out_dir`` not empty, sources with other settings
-            or of several robots.
+            (the refinement order apart) or of several robots.
         ResultFileError: a source that is neither kind, or unreadable.
     """
     from biped_opt.study.runner import write_outputs  # the runner imports the study modules
@@ -251,8 +286,13 @@ def merge_studies(
     settings = _check_same_settings(read)
     kept: dict[str, tuple[MergeSource, dict[str, Any]]] = {}
     duplicates: dict[str, list[dict[str, Any]]] = {}
+    left_out: list[dict[str, Any]] = []
     for source in read:
         for case_id, record in source.records.items():
+            other_order = _other_order(source, record, settings)
+            if other_order is not None:
+                left_out.append(other_order)
+                continue
             if case_id not in kept:
                 kept[case_id] = (source, record)
                 continue
@@ -275,6 +315,7 @@ def merge_studies(
             {"case_id": cid, "kept": kept[cid][0].label, "records": entries}
             for cid, entries in sorted(duplicates.items())
         ],
+        "left_out": left_out,
     }
     atomic_write_bytes(out / MERGE_FILE, (json.dumps(merge, indent=1) + "\n").encode())
     table = Table.from_case_files(out, cases)

@@ -216,6 +216,13 @@ def _merge_lines(merge: Mapping[str, Any] | None) -> Lines:
             f"  - {len(dups)} cases in several sources keep the record that counts with the "
             "lowest CoT (merge.json lists the others)"
         )
+    left = merge.get("left_out") or []
+    if left:
+        names = ", ".join(f"`{e.get('case_id')}` ({e.get('source')})" for e in left)
+        lines.append(
+            f"  - {len(left)} record{'' if len(left) == 1 else 's'} left out, refined in "
+            f"another order than this folder's: {names}"
+        )
     return lines
 
 
