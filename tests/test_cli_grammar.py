@@ -143,3 +143,11 @@ def test_the_refinement_order_is_an_option_of_solve_and_study(capsys, tmp_path):
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and "'auto', 'degree', 'intervals'" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_no_chain_reaches_the_study_as_a_run_option():
+    from biped_opt.commands.study import _run_options
+
+    parser = build_parser()
+    assert _run_options(parser.parse_args(["study", "--out", "s"]))["chain"] is True
+    assert _run_options(parser.parse_args(["study", "--out", "s", "--no-chain"]))["chain"] is False

@@ -24,6 +24,7 @@ from scipy.optimize import minimize, rosen, rosen_der
 from biped_opt.errors import SolverError
 from biped_opt.study import Table, build_grid, summarize
 from biped_opt.study.crossing import transition_speed
+from biped_opt.study.grid import chains
 from biped_opt.study.sweep import CaseResult, PayloadIO, case_path, run_sweep
 
 DIM = 4
@@ -173,6 +174,23 @@ def test_warm_start_chaining_passes_the_predecessor_payload(process_run):
         s = 1 + chain[-1].speed + 2 * chain[-1].clearance
         np.testing.assert_allclose(records[chain[-1].id]["x"], s, rtol=1e-6)
     assert all((out / "cases" / f"{c.id}.payload.npz").exists() for c in GRID)
+
+
+def test_unchained_cases_each_start_from_the_default_guess(tmp_path):
+    cases = build_grid(["walk"], ["rigid"], [0.1, 0.2, 0.3], [0.0])  # one chain of three
+    assert len(chains(cases)) == 1 and len(chains(cases, linked=False)) == 3
+    seen = []
+
+    def solve(case, warm_start):
+        seen.append((case.id, warm_start))
+        return CaseResult({"status": "optimal", "cot": 1.0 + case.speed}, payload=[case.speed])
+
+    table = run_sweep(cases, solve, tmp_path, workers=1, progress=False, chain=False)
+
+    assert [r["status"] for r in table] == ["optimal"] * 3
+    assert seen == [(c.id, None) for c in cases]  # no case got a neighbour's payload
+    records = _records(tmp_path)
+    assert all(records[c.id]["warm_start_from"] is None for c in cases)
 
 
 def test_failures_are_recorded_and_do_not_stop_the_others(tmp_path, capsys):

@@ -10,9 +10,12 @@ grid's lists; --speeds gives the speeds of every selected gait.  Cases take seco
 Cases of the same gait, actuation and clearance form a chain along the speed: each case is
 warm-started from the previous converged one (and retried from the default guess when that
 fails).  Chains run in parallel on --workers local processes, or on a Dask cluster with
---scheduler ADDRESS (the cluster must share DIR).  The progress bar counts the finished and
-failed cases and names the cases being solved, with their time so far; with --no-progress a
-line per finished case is printed instead (its status, CoT and wall time), for a log file.
+--scheduler ADDRESS (the cluster must share DIR).  With --no-chain every case starts from the
+default guess (or its nearest gait in --warm-start LIBRARY) instead: the cases are
+independent of each other's branch, and they spread over all workers.  The progress bar
+counts the finished and failed cases and names the cases being solved, with their time so
+far; with --no-progress a line per finished case is printed instead (its status, CoT and wall
+time), for a log file.
 
 Resume: every case is written to DIR/cases/<case id>.json as soon as it finishes (failed ones
 too, with their status).  Running the same command on the same DIR again skips finished cases,
@@ -180,6 +183,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--retry-failed (default: no limit; not a setting of DIR, a resume may change it)",
     )
     parser.add_argument(
+        "--no-chain",
+        dest="chain",
+        action="store_false",
+        help="solve every case from the default guess (or --warm-start LIBRARY), not from the "
+        "previous speed of its chain: independent cases, spread over all workers (not a "
+        "setting of DIR)",
+    )
+    parser.add_argument(
         "--warm-start",
         type=Path,
         default=None,
@@ -327,6 +338,7 @@ def _run_options(args: argparse.Namespace) -> dict:
         "rounds": args.rounds,
         "case_time_limit": args.case_time_limit,
         "warm_start_library": args.warm_start,
+        "chain": args.chain,
     }
 
 

@@ -258,15 +258,16 @@ def default_grid(
     )
 
 
-def chains(cases: Iterable[Case]) -> list[tuple[Case, ...]]:
+def chains(cases: Iterable[Case], linked: bool = True) -> list[tuple[Case, ...]]:
     """Group cases into continuation chains: same (robot, gait, actuation, clearance), by speed.
 
     Chains are returned in :meth:`Case.sort_key` order of their first case; duplicate cases are
-    kept once.
+    kept once.  ``linked=False``: every case is a chain of its own (no warm start from a
+    neighbour; the cases are independent).
     """
-    groups: dict[tuple[str, str, str, float], dict[str, Case]] = {}
+    groups: dict[object, dict[str, Case]] = {}
     for case in cases:
-        groups.setdefault(case.chain_key, {})[case.id] = case
+        groups.setdefault(case.chain_key if linked else case.id, {})[case.id] = case
     result = [tuple(sorted(g.values(), key=Case.sort_key)) for g in groups.values()]
     result.sort(key=lambda chain: chain[0].sort_key())
     return result

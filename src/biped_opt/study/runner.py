@@ -117,6 +117,7 @@ def run_study(
     rounds: int = 2,
     case_time_limit: float | None = None,
     warm_start_library: str | os.PathLike | None = None,
+    chain: bool = True,
 ) -> dict[str, Any]:
     """Solve (or resume) a study and write its table, numbers, figures and report.
 
@@ -150,6 +151,10 @@ def run_study(
             outputs): a case that would start from the default guess starts from its nearest
             gait there first (:class:`~biped_opt.study.gait_case.CaseSolver`).  None: the
             default guess.  Not a setting of the folder.
+        chain: warm-start each case from the previous converged speed of its chain (True), or
+            solve every case from the default guess (or ``warm_start_library``), independently
+            and spread over all workers (False; :func:`~biped_opt.study.sweep.run_sweep`).  Not
+            a setting of the folder.
 
     Returns:
         The content of ``study.json``: the numbers of :func:`biped_opt.study.analysis.summarize`
@@ -195,6 +200,7 @@ def run_study(
         progress=progress,
         payload_io=GAIT_PAYLOAD,
         retry_failed=retry_failed,
+        chain=chain,
     )
     ms_run = None
     if multistart:

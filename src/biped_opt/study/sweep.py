@@ -9,7 +9,9 @@ Continuation
     last converged case before it in its chain (:func:`biped_opt.vocabulary.is_converged`;
     failed cases in between are skipped), or
     from the default guess (``warm_start=None``) when there is none.  A warm-started solve that
-    fails (exception or non-converged status) is retried once from the default guess.
+    fails (exception or non-converged status) is retried once from the default guess.  With
+    ``chain=False`` every case is a chain of its own: each starts from the default guess, and
+    the cases spread over all workers.
 
 Parallelism
     Chains run in parallel, one chain per task: in local worker processes
@@ -102,6 +104,7 @@ def run_sweep(
     mp_context: str = "spawn",
     poll_interval: float = 0.2,
     retry_failed: bool = False,
+    chain: bool = True,
 ) -> Table:
     """Solve every case (skipping those already recorded in ``out_dir``); return the table.
 
@@ -131,6 +134,8 @@ def run_sweep(
         poll_interval: seconds between checks of running chains [s].
         retry_failed: solve again the cases of ``cases`` whose record has a non-converged
             status; their old records are moved to ``out_dir/cases/retried/``.
+        chain: warm-start each case from its chain's previous converged case (True), or solve
+            every case from the default guess, each a chain of its own (False).
 
     Returns:
         The results table of ``cases`` (also written to ``out_dir/summary.csv``).
@@ -148,7 +153,7 @@ def run_sweep(
     if max_crashes < 1:
         raise ProblemDefinitionError(f"max_crashes must be >= 1, got {max_crashes!r}")
     (out / CASES_DIR).mkdir(parents=True, exist_ok=True)
-    chain_list = chains(cases)
+    chain_list = chains(cases, linked=chain)
     with folder_lock(out):
         remove_stale_temps(out / CASES_DIR)
         remove_running(out / CASES_DIR)
