@@ -71,3 +71,43 @@ def test_a_damaged_checkpoint_is_ignored(tmp_path):
     folder.mkdir()
     (folder / "result.json").write_text("{not json")
     assert gait_case._load_checkpoint(folder) is None
+
+
+class _SpentAfter:
+    """Stands for ``time_budget`` in the refinement: spent once ``rounds`` rounds were asked."""
+
+    def __init__(self, rounds: int) -> None:
+        self.left = rounds
+
+    def remaining(self) -> float | None:
+        self.left -= 1
+        return 0.0 if self.left < 0 else None
+
+
+def test_a_refinement_cut_by_the_time_limit_is_unfinished_and_goes_on(tmp_path, monkeypatch):
+    monkeypatch.setattr(gait_case, "MESH_CHECK_ROUNDS", 2)
+    folder = tmp_path / "checkpoints" / CASE.id
+    seen = _meshes(monkeypatch)
+    monkeypatch.setattr(refine, "time_budget", _SpentAfter(1))  # spent after the second round
+    cut = gait_case.solve_case(CASE, None, SETTINGS, checkpoint=folder)
+    assert seen == [(FIRST, 3), (FIRST, 5)]
+    rec = cut.record
+    # the second round converged, but the mesh check it asked for never ran: max_time, kept
+    assert rec["status"] == "max_time" and rec["last_round_status"] == "optimal"
+    assert rec["resolved"] is False and rec["mesh_independent"] is False
+    assert cut.payload.meta["refinement_cut"] is True
+    saved = json.loads((folder / "result.json").read_text())
+    assert [(r["intervals"], r["degree"]) for r in saved["mesh_refinement"]] == [
+        (list(FIRST), 3),
+        (list(FIRST), 5),
+    ]
+
+    # a new run (--retry-failed) goes on from that round with the mesh check
+    monkeypatch.setattr(gait_case, "_WRITTEN_HERE", set())
+    monkeypatch.setattr(refine, "time_budget", _SpentAfter(10))
+    seen = _meshes(monkeypatch)
+    again = gait_case.solve_case(CASE, None, SETTINGS, checkpoint=folder)
+    assert seen == [((2 * FIRST[0], 2 * FIRST[1]), 5)]
+    assert again.record["status"] == "optimal" and "last_round_status" not in again.record
+    assert "refinement_cut" not in again.payload.meta
+    assert not folder.exists()

@@ -223,12 +223,13 @@ def test_mesh_checked_refinement_doubles_the_intervals_until_two_solves_agree(mo
     with time_budget(1e-6):
         time.sleep(1e-3)
         r = refine.solve_resolved(None, request, options, refinement=checked)
-    assert seen == [((24, 8), 5)] and not r.meta["resolved"]
+    assert seen == [((24, 8), 5)] and not r.meta["resolved"] and r.meta["refinement_cut"]
     # the rounds budget spent before the meshes agree: not independent, not resolved
     seen.clear()
     short = Refinement(max_rounds=1, mesh_check=True)
     r = refine.solve_resolved(None, request, options, refinement=short)
     assert len(seen) == 2 and not r.meta["mesh_independent"] and not r.meta["resolved"]
+    assert "refinement_cut" not in r.meta  # ended by its rounds, not by the clock
     # without mesh_check the first round stands
     seen.clear()
     r = refine.solve_resolved(None, request, options)

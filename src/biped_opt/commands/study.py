@@ -179,8 +179,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SECONDS",
         help="stop each solve of a case (its warm-started solve, the cold retry that follows "
         "a failed one, each multi-start start) after SECONDS of wall time over all its solver "
-        "calls; a case whose last solve spent it is recorded max_time and solved again with "
-        "--retry-failed (default: no limit; not a setting of DIR, a resume may change it)",
+        "calls; a case whose last solve spent it (or whose refinement it stopped before a "
+        "finer mesh) is recorded max_time and solved on with --retry-failed (default: no "
+        "limit; not a setting of DIR, a resume may change it)",
     )
     parser.add_argument(
         "--no-chain",

@@ -249,6 +249,9 @@ def solve_resolved(
         ``meta["resolved"]``: True when the last solve is optimal with no stiffness on a mesh
         cap, a drift within the limit and its loops closed (and, with ``mesh_check``, within
         the tolerances of the solve on half its intervals: ``meta["mesh_independent"]``).
+        ``meta["refinement_cut"]`` is True when the time budget
+        (:func:`~biped_opt.ocp.time_budget.time_budget`) was spent before a round the last
+        one asked for: the refinement is unfinished, not judged.
     """
     refinement = refinement or Refinement()
     order = refine_order(refinement.order, request)
@@ -283,6 +286,7 @@ def solve_resolved(
             result.meta["mesh_refinement"] = [dict(r) for r in history]
             on_round(result)
         if time_budget.remaining() == 0.0:  # the solves of a finer mesh would not start
+            result.meta["refinement_cut"] = True
             break
         # the next mesh in the refinement order (also for the mesh check)
         options = refined_options(options, request.gait, order)

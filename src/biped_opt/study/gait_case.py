@@ -36,7 +36,7 @@ from biped_opt.study.chain import CaseResult
 from biped_opt.study.grid import Case
 from biped_opt.study.payloads import PayloadIO
 from biped_opt.study.settings import StudySettings, load_study_robot
-from biped_opt.vocabulary import Actuation, is_converged
+from biped_opt.vocabulary import Actuation, Status, is_converged
 
 __all__ = [
     "CHECKPOINTS_DIR",
@@ -223,7 +223,8 @@ def solve_case(
                 "degree": rounds[-1]["degree"],
                 "rounds": len(rounds),
             }
-        if folder is not None and result.success:
+        cut = bool(result.meta.get("refinement_cut"))
+        if folder is not None and result.success and not cut:
             shutil.rmtree(folder, ignore_errors=True)
     else:
         result = solve_gait(
@@ -231,7 +232,14 @@ def solve_case(
         )
     result.meta["case_id"] = case.id
     result.meta["study_settings"] = settings.to_dict()
-    return CaseResult(record=case_record(result.meta), payload=result)
+    record = case_record(result.meta)
+    if result.meta.get("refinement_cut"):
+        # the time limit stopped the refinement before a round its last mesh asked for: the
+        # case is unfinished (max_time, solved on with --retry-failed from its checkpoint),
+        # whatever the status of that mesh's solve
+        record["last_round_status"] = record["status"]
+        record["status"] = Status.MAX_TIME.value
+    return CaseResult(record=record, payload=result)
 
 
 @dataclass(frozen=True)
