@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from biped_opt.ocp.solution import Solution
+from biped_opt.ocp.solution import Solution, Status
 from biped_opt.ocp.stage_attempts import (
     first_success,
     ordered_attempts,
@@ -30,6 +30,13 @@ def switch_gradient(sol: Solution, d_idx: list[int]) -> float:
     return float(-lam[d_idx[0]] + lam[d_idx[1]])
 
 
+def _rank(sol: Solution) -> tuple[int, float]:
+    """Order of the search's solutions: optimal ones first, then the cost.  A step that ends
+    at the acceptable level does not replace an optimal solve even when it costs less: it is
+    not an optimum (its multipliers, hence its gradient, are those of an unfinished solve)."""
+    return (0 if sol.status is Status.OPTIMAL else 1, float(sol.cost))
+
+
 class SwitchSearch:
     """Secant steps on dJ*/dt_s within the duration bounds (stage 3 of
     :func:`~biped_opt.ocp.staged.staged_solve`).
@@ -37,7 +44,8 @@ class SwitchSearch:
     Each step is a warm-started solve capped at ``settings.step_iterations``, retried with the
     other options of :func:`stage_attempts` when it fails; once other options have worked (or
     the stage before needed them) they are tried first.  A step that fails with all of them
-    ends the search."""
+    ends the search.  The result is the cheapest optimal solve of the search (an acceptable
+    one only when none is optimal: :func:`_rank`)."""
 
     def __init__(self, nlp, solver, durations, bounds, stages, calls, settings) -> None:
         self.nlp, self.durations, self.stages, self.calls = nlp, durations, stages, calls
@@ -92,7 +100,7 @@ class SwitchSearch:
             extra = {"switch_time": t_new, "switch_gradient": g_new}
             record_call(self.stages, "switch time step", trial, self.calls, **extra)
             t_prev, g_prev, t, g = t, g, t_new, g_new
-            if trial.cost <= best.cost:
+            if _rank(trial) <= _rank(best):
                 best, best_g = trial, g_new
         self.stages.append(
             {
