@@ -16,8 +16,10 @@ from biped_opt.ocp.solution import Status
 from biped_opt.ocp.switch_search import SwitchSearch
 
 
-def _solution(t: float, status: Status = Status.OPTIMAL, offset: float = 0.0):
-    g = 2.0 * (t - 0.5)  # dJ*/dt_s = -lam_1 + lam_2
+def _solution(
+    t: float, status: Status = Status.OPTIMAL, offset: float = 0.0, g: float | None = None
+):
+    g = 2.0 * (t - 0.5) if g is None else g  # dJ*/dt_s = -lam_1 + lam_2
     return SimpleNamespace(
         status=status,
         cost=(t - 0.5) ** 2 + offset,
@@ -34,7 +36,7 @@ class _Search(SwitchSearch):
 
     def __init__(self) -> None:  # no NLP: the steps are stubbed
         self.stages, self.calls = [{}], []
-        self.settings = SimpleNamespace(max_switch_steps=4)
+        self.settings = SimpleNamespace(max_switch_steps=4, max_failed_switch_steps=None)
         self.bounds = [(0.1, 0.9), (0.1, 0.9)]
         self.d_idx = [0, 1]
         self.times: list[float] = []
@@ -68,3 +70,20 @@ def test_an_acceptable_start_is_replaced_by_an_optimal_step_even_a_dearer_one():
     start = _solution(0.3, Status.ACCEPTABLE, offset=-1.0)
     best = search.run(start)
     assert best.status is Status.OPTIMAL and best.cost > start.cost
+
+
+def test_the_search_ends_after_steps_in_a_row_that_do_not_improve_it():
+    class NeverBetter(_Search):
+        def step(self, best, t_new, T):
+            self.times.append(t_new)
+            # each step on a dearer branch whose gradient still points the same way
+            return _solution(t_new, offset=1.0, g=-0.4)
+
+    search = NeverBetter()
+    search.settings = SimpleNamespace(max_switch_steps=6, max_failed_switch_steps=2)
+    start = _solution(0.3)
+    assert search.run(start) is start and len(search.times) == 2
+    search = NeverBetter()
+    search.settings = SimpleNamespace(max_switch_steps=6, max_failed_switch_steps=None)
+    search.run(start)
+    assert len(search.times) > 2  # without the rule the steps go on

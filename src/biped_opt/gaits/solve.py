@@ -32,6 +32,7 @@ __all__ = [
     "DEFAULT_SOLVER",
     "PRIMAL_START_BOUND_PUSH",
     "RETRY_ALPHA_FOR_Y",
+    "SWITCH_FAILED_STEPS",
     "SWITCH_STEP_ITERATIONS",
     "GaitRequest",
     "describe_solution",
@@ -118,6 +119,16 @@ violation of 1e-8 with the dual infeasibility oscillating between 1e-4 and 30 (M
 1500 monotone iterations); with the step that minimises the dual infeasibility the retry is
 acceptable after 267 iterations (278 with the unsafeguarded ``min-dual-infeas``)."""
 
+SWITCH_FAILED_STEPS = 2
+"""The switching-time search of a gait solve ends after this many steps in a row that do not
+improve it (:attr:`~biped_opt.ocp.stage_attempts.StagedSettings.max_failed_switch_steps`).  In
+24 solved gaits whose searches took steps (rigid and soft runs, f_h 0.01-0.03 m, meshes up to
+(24, 120)), the rule ends 3 searches early; its best is then 0.04 % and 0.01 % dearer in two
+rigid runs (0.6 and 0.65 m/s, f_h 0.03 m), and the soft runs at 0.8 and 0.9 m/s (f_h 0.01 m)
+lose none of it: there every one of 4 to 9 steps (86 % of the solve time of the (6, 30) round
+at 0.9 m/s, 84 % of the (12, 60) round) ended dearer than the released stage, 0.4586-0.6352
+against 0.4486 on (12, 60), each warm-started step on another branch."""
+
 SWITCH_STEP_ITERATIONS = 400
 """Iteration cap of one warm-started switching-time step (a failed step is discarded and the
 best solution so far kept).  In the reduced study grid the converged steps took at most 150
@@ -187,6 +198,7 @@ def _settings(
         retry_alpha_for_y=RETRY_ALPHA_FOR_Y,
         step_iterations=SWITCH_STEP_ITERATIONS,
         max_switch_steps=max_switch_steps,
+        max_failed_switch_steps=SWITCH_FAILED_STEPS,
         fatrop_iterations=FATROP_ATTEMPT_ITERATIONS,
         # a user's own gait schedule starts with IPOPT
         first_solver=first_solver or FIRST_SOLVER.get(gait, "ipopt"),

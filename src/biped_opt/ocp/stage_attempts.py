@@ -53,6 +53,9 @@ class StagedSettings:
         retry_alpha_for_y: IPOPT's multiplier step rule of the monotone retry.
         step_iterations: cap of one warm-started switching-time step.
         max_switch_steps: largest number of outer switching-time steps.
+        max_failed_switch_steps: the search ends after this many steps in a row that do not
+            improve its best solve (:class:`~biped_opt.ocp.switch_search.SwitchSearch`); None:
+            only ``max_switch_steps`` ends it.
         fatrop_iterations: cap of the fatrop attempt between a failed adaptive attempt and the
             monotone retry (:func:`stage_attempts`); 0: no fatrop attempt.
         first_solver: ``"ipopt"``, or ``"fatrop"``: a solve started without a dual warm start
@@ -78,6 +81,7 @@ class StagedSettings:
     retry_alpha_for_y: AlphaForY = "safer-min-dual-infeas"
     step_iterations: int = 400
     max_switch_steps: int = 6
+    max_failed_switch_steps: int | None = None
     fatrop_iterations: int = 300
     first_solver: Literal["ipopt", "fatrop"] = "ipopt"
     warm_stall: StallRule | None = None

@@ -44,8 +44,9 @@ class SwitchSearch:
     Each step is a warm-started solve capped at ``settings.step_iterations``, retried with the
     other options of :func:`stage_attempts` when it fails; once other options have worked (or
     the stage before needed them) they are tried first.  A step that fails with all of them
-    ends the search.  The result is the cheapest optimal solve of the search (an acceptable
-    one only when none is optimal: :func:`_rank`)."""
+    ends the search, as do ``settings.max_failed_switch_steps`` steps in a row that do not
+    improve the best solve.  The result is the cheapest optimal solve of the search (an
+    acceptable one only when none is optimal: :func:`_rank`)."""
 
     def __init__(self, nlp, solver, durations, bounds, stages, calls, settings) -> None:
         self.nlp, self.durations, self.stages, self.calls = nlp, durations, stages, calls
@@ -77,7 +78,11 @@ class SwitchSearch:
         best, best_g = sol, g
         t_prev = g_prev = None
         edge = 1e-9 * max(1.0, span)
+        failed_steps = 0  # steps in a row that did not improve the best
+        give_up = self.settings.max_failed_switch_steps
         for _ in range(self.settings.max_switch_steps):
+            if give_up is not None and failed_steps >= give_up:
+                break
             stationary = abs(g) * span <= 1e-4 * max(abs(best.cost), 1e-12)
             if (t >= hi - edge and g <= 0) or (t <= lo + edge and g >= 0) or stationary:
                 break
@@ -102,6 +107,9 @@ class SwitchSearch:
             t_prev, g_prev, t, g = t, g, t_new, g_new
             if _rank(trial) <= _rank(best):
                 best, best_g = trial, g_new
+                failed_steps = 0
+            else:
+                failed_steps += 1
         self.stages.append(
             {
                 "stage": "switch time result",
