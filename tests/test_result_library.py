@@ -147,7 +147,10 @@ def test_a_study_case_without_a_warm_start_begins_at_the_library(solved, tmp_pat
 
     def fake_solve(case, warm_start, settings, checkpoint=None):
         calls.append(warm_start)
-        return CaseResult({"status": statuses.pop(0)})
+        status = statuses.pop(0)
+        if status == "cut":  # the time limit stopped its refinement, the checkpoint kept
+            return CaseResult({"status": "max_time", "resumable": True})
+        return CaseResult({"status": status})
 
     monkeypatch.setattr(gait_case, "solve_case", fake_solve)
     library = tmp_path / "library"
@@ -167,6 +170,12 @@ def test_a_study_case_without_a_warm_start_begins_at_the_library(solved, tmp_pat
     assert record["status"] == "optimal"
     assert record["library_start"]["status"] == "max_iter"
     assert record["library_start"]["then_default_start"] is True
+
+    calls.clear()
+    statuses[:] = ["cut"]  # unfinished with its progress kept: a later run goes on from it
+    record = solver(case, None).record
+    assert len(calls) == 1 and isinstance(calls[0], GaitResult)
+    assert record["status"] == "max_time" and "then_default_start" not in record["library_start"]
 
     calls.clear()
     statuses[:] = ["optimal"]

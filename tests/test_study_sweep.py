@@ -193,6 +193,34 @@ def test_unchained_cases_each_start_from_the_default_guess(tmp_path):
     assert all(records[c.id]["warm_start_from"] is None for c in cases)
 
 
+def test_an_unfinished_warm_case_that_kept_its_progress_is_not_retried_cold(tmp_path):
+    cases = build_grid(["walk"], ["rigid"], [0.1, 0.2, 0.3, 0.4], [0.0])  # one chain of four
+    cut, plain = "walk-rigid-v0.200-f0.000", "walk-rigid-v0.300-f0.000"
+    seen = []
+
+    def solve(case, warm_start):
+        seen.append((case.id, warm_start))
+        if case.id == cut:  # time limit spent, progress kept on disk: a later run goes on
+            return CaseResult({"status": "max_time", "resumable": True})
+        if case.id == plain and warm_start is not None:  # spent, nothing kept
+            return CaseResult({"status": "max_time"})
+        return CaseResult({"status": "optimal", "cot": 1.0}, payload=[case.speed])
+
+    run_sweep(cases, solve, tmp_path, workers=1, progress=False)
+
+    first = cases[0].id
+    assert seen == [
+        (first, None),
+        (cut, [0.1]),  # warm from 0.1 m/s, not followed by a solve from the default guess
+        (plain, [0.1]),  # the last converged case before it
+        (plain, None),  # nothing was kept: the default guess
+        (cases[3].id, [0.3]),
+    ]
+    records = _records(tmp_path)
+    assert records[cut]["cold_retry"] is False and len(records[cut]["attempts"]) == 1
+    assert records[plain]["cold_retry"] is True
+
+
 def test_failures_are_recorded_and_do_not_stop_the_others(tmp_path, capsys):
     cases = build_grid(["walk"], ["rigid", "soft"], [0.1, 0.2, 0.3, 0.4], [0.0])
     solver = ToySolver(

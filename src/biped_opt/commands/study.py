@@ -24,8 +24,10 @@ grid option (--quick, --gaits, --actuations, --speeds, --clearances), `biped-opt
 DIR` resumes the cases of DIR/grid.json, every case the folder's runs were given.  Failed cases
 are not solved again unless --retry-failed is given (their old records then move to
 DIR/cases/retried/).  A case whose mesh refinement was cut short (a killed study, a solve that
-spent --case-time-limit) goes on from the last mesh it had solved (DIR/checkpoints/<case id>/),
-so hard cases finish over several runs.  DIR keeps the solve settings of its first run
+spent --case-time-limit) goes on from the last mesh it had solved when it is solved again from
+the same start (DIR/checkpoints/<case id>/<start>/), so hard cases finish over several runs; a
+case that spent its time limit with its checkpoint kept is not retried from the default guess in
+the same run.  DIR keeps the solve settings of its first run
 (settings.json); resuming with other --intervals, --max-iter, --degree or robot options is
 refused.
 

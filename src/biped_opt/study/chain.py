@@ -3,7 +3,9 @@
 :func:`run_chain` runs in a local worker process, on a Dask worker, or in the sweep's own
 process.  Each case is warm-started from the payload of the last converged case before it in
 its chain, or from the default guess (``warm_start=None``) when there is none; a warm-started
-solve that fails (exception or non-converged status) is retried once from the default guess.
+solve that fails (exception or non-converged status) is retried once from the default guess,
+unless its record says ``resumable`` (the solve stopped unfinished, e.g. at its time limit, and
+kept its progress for a later run, which goes on from there).
 """
 
 from __future__ import annotations
@@ -151,7 +153,8 @@ def _solve_with_retry(
         record, payload = _attempt(task.solve_case, case, warm)
         attempts.append({"warm_start_from": warm_from, "status": record["status"]})
         cold_retry = False
-        if warm is not None and not is_converged(record["status"]):
+        resumable = bool(record.get("resumable"))  # unfinished, its progress kept on disk
+        if warm is not None and not is_converged(record["status"]) and not resumable:
             record, payload = _attempt(task.solve_case, case, None)
             attempts.append({"warm_start_from": None, "status": record["status"]})
             cold_retry, warm_from = True, None

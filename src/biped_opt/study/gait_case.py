@@ -14,8 +14,10 @@ read the trajectories from those folders.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import re
 import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -40,16 +42,19 @@ from biped_opt.vocabulary import Actuation, Status, is_converged
 
 __all__ = [
     "CHECKPOINTS_DIR",
+    "CHECKPOINT_START",
     "DRIFT_LIMIT",
     "GAIT_PAYLOAD",
     "RESULTS_DIR",
     "CaseSolver",
     "ColdStart",
     "case_record",
+    "checkpoint_folder",
     "load_case_result",
     "result_dir",
     "same_cold_start",
     "solve_case",
+    "start_key",
 ]
 
 RESULTS_DIR = "results"
@@ -135,33 +140,79 @@ class ColdStart:
 
 CHECKPOINTS_DIR = "checkpoints"
 """Sub-folder of a study folder with the last converged refinement round of each unfinished
-case (``checkpoints/<case id>/``, a result folder)."""
+solve of a case, one result folder per start (``checkpoints/<case id>/<start>/``,
+:func:`checkpoint_folder`)."""
 
-_WRITTEN_HERE: set[str] = set()
-"""Checkpoint folders written by this process: a solve resumes only from one an earlier run
-wrote (the cold retry after a failed warm start must not continue the failed solve)."""
+CHECKPOINT_START = "checkpoint_start"
+"""Key of a checkpoint's ``meta`` holding the :func:`start_key` of the solve that wrote it."""
 
 
-def _load_checkpoint(folder: Path) -> GaitResult | None:
-    """The checkpoint in ``folder`` (None when absent, written by this process, or damaged)."""
-    if str(folder) in _WRITTEN_HERE or not folder.is_dir():
+def start_key(warm_start: Any) -> str:
+    """What a case's solve starts from, as a string: ``"default"`` (the default guess),
+    ``"cold <label>"`` (a :class:`ColdStart`) or ``"gait <actuation> <speed> <clearance> <cot>"``
+    for a solved gait (``primal`` appended when it carries no duals)."""
+    if warm_start is None:
+        return "default"
+    if isinstance(warm_start, ColdStart):
+        return f"cold {warm_start.label}"
+    meta = getattr(warm_start, "meta", None) or {}
+    fields = [
+        getattr(meta.get(k), "value", meta.get(k))
+        for k in ("actuation", "speed", "clearance", "cot")
+    ]
+    words = ["?" if f is None else f"{f:.12g}" if isinstance(f, float) else str(f) for f in fields]
+    solution = getattr(warm_start, "solution", None)
+    primal = getattr(solution, "lam_x", None) is None
+    return " ".join(["gait", *words] + (["primal"] if primal else []))
+
+
+def checkpoint_folder(case_folder: str | os.PathLike, start: str) -> Path:
+    """The checkpoint folder of the solves of a case from ``start`` (:func:`start_key`) inside
+    the case's checkpoint folder: each start keeps its own, so a cold retry after a failed warm
+    start, or another start of the multi-start pass, neither continues nor replaces another
+    start's refinement."""
+    name = re.sub(r"[^A-Za-z0-9.]+", "-", start).strip("-")
+    digest = hashlib.sha256(start.encode()).hexdigest()[:8]
+    return Path(case_folder) / (name if start == "default" else f"{name[:60]}-{digest}")
+
+
+def _load_checkpoint(folder: Path, start: str = "default") -> GaitResult | None:
+    """The checkpoint in ``folder`` of a refinement from ``start`` (None when absent, damaged
+    or written by a solve from another start)."""
+    if not folder.is_dir():
         return None
     try:
         result = GaitResult.load(folder)
     except BipedOptError:  # a torn or damaged checkpoint: solve the case afresh
         return None
     rounds = result.meta.get("mesh_refinement")
+    if result.meta.get(CHECKPOINT_START) != start:
+        return None
     return result if isinstance(rounds, list) and rounds and result.success else None
 
 
-def _save_checkpoint(result: GaitResult, folder: Path) -> None:
-    """Replace the checkpoint in ``folder`` with ``result`` (written beside it, then moved)."""
+def _save_checkpoint(result: GaitResult, folder: Path, start: str = "default") -> None:
+    """Replace the checkpoint in ``folder`` with ``result``, a round of a refinement from
+    ``start`` (written beside it, then moved)."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = folder.with_name(f"{folder.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
-    result.save(tmp)
+    result.meta[CHECKPOINT_START] = start
+    try:
+        result.save(tmp)
+    finally:
+        del result.meta[CHECKPOINT_START]
     shutil.rmtree(folder, ignore_errors=True)
     os.replace(tmp, folder)
-    _WRITTEN_HERE.add(str(folder))
+
+
+def _remove_checkpoint(folder: Path) -> None:
+    """Remove a start's checkpoint, and the case's checkpoint folder once it is empty."""
+    shutil.rmtree(folder, ignore_errors=True)
+    try:
+        folder.parent.rmdir()
+    except OSError:  # other starts' checkpoints remain (or it is gone already)
+        pass
 
 
 def solve_case(
@@ -178,17 +229,20 @@ def solve_case(
             default initial guess; soft gaits are then seeded by the rigid gait) or a
             :class:`ColdStart` (the default guess with its gait options changed).
         settings: solve settings (default :class:`StudySettings`).
-        checkpoint: a folder for the mesh refinement's checkpoint (refined solves only): each
-            converged round that another round follows is saved there, and a solve that finds
-            one written by an earlier run (an interrupted study, a case that spent its time
-            limit, solved again with ``--retry-failed``) goes on from that round instead of
-            starting from ``warm_start`` (the record's ``resumed_from_checkpoint`` gives the
-            round's mesh and the rounds before it).  The folder is removed when the case
-            converges.  None: no checkpoint.
+        checkpoint: the case's folder for the mesh refinement's checkpoints (refined solves
+            only): each converged round that another round follows is saved in the
+            sub-folder of the solve's start (:func:`checkpoint_folder`), and a solve from the
+            same start that finds one (an interrupted study, a case that
+            spent its time limit, solved again with ``--retry-failed``) goes on from that round
+            instead of starting from ``warm_start`` (the record's ``resumed_from_checkpoint``
+            gives the round's mesh and the rounds before it).  The start's folder is removed
+            when the solve converges.  None: no checkpoint.
 
     Returns:
         ``CaseResult(record, payload)``: the record of :func:`case_record` and the GaitResult
         (with ``meta["case_id"]``), also when IPOPT did not converge (then ``status`` says so).
+        A case whose refinement the time limit cut is ``max_time`` with ``last_round_status``;
+        ``resumable`` is True when its checkpoint was kept (a later run goes on from it).
     """
     settings = settings or StudySettings()
     robot = load_study_robot(case.robot, settings)
@@ -204,8 +258,9 @@ def solve_case(
             if settings.mesh_check
             else Refinement(order=settings.refine_order)
         )
-        folder = None if checkpoint is None else Path(checkpoint)
-        resume = None if folder is None else _load_checkpoint(folder)
+        start = start_key(warm_start)
+        folder = None if checkpoint is None else checkpoint_folder(checkpoint, start)
+        resume = None if folder is None else _load_checkpoint(folder, start)
         result = solve_resolved(
             robot,
             request,
@@ -213,7 +268,7 @@ def solve_case(
             solver,
             seed,
             refinement,
-            on_round=None if folder is None else (lambda r: _save_checkpoint(r, folder)),
+            on_round=None if folder is None else (lambda r: _save_checkpoint(r, folder, start)),
             resume=resume,
         )
         if resume is not None:
@@ -225,7 +280,7 @@ def solve_case(
             }
         cut = bool(result.meta.get("refinement_cut"))
         if folder is not None and result.success and not cut:
-            shutil.rmtree(folder, ignore_errors=True)
+            _remove_checkpoint(folder)
     else:
         result = solve_gait(
             robot, request, options, solver, warm_start=seed, verify=settings.verify
@@ -239,6 +294,9 @@ def solve_case(
         # whatever the status of that mesh's solve
         record["last_round_status"] = record["status"]
         record["status"] = Status.MAX_TIME.value
+        kept = checkpoint is not None and settings.refine
+        kept = kept and checkpoint_folder(checkpoint, start_key(warm_start)).is_dir()
+        record["resumable"] = bool(kept)
     return CaseResult(record=record, payload=result)
 
 
@@ -287,7 +345,9 @@ class CaseSolver:
 
     def _from_library(self, case: Case) -> CaseResult:
         """A case without a warm start: from the library's nearest gait, then (when that fails
-        or the library has none) from the default guess; each solve has the time limit."""
+        or the library has none) from the default guess; each solve has the time limit.  A
+        library start cut by the time limit with its checkpoint kept (``resumable``) is not
+        followed by the default start: a later run goes on from the checkpoint."""
         robot = load_study_robot(case.robot, self.settings)
         root = Path(self.library).expanduser()
         try:
@@ -306,7 +366,8 @@ class CaseSolver:
             with time_budget(self.time_limit):
                 result = solve_case(case, seed, self.settings, self._checkpoint(case))
             start["status"] = result.record["status"]
-        if result is None or not is_converged(result.record["status"]):
+        resumable = result is not None and bool(result.record.get("resumable"))
+        if not resumable and (result is None or not is_converged(result.record["status"])):
             with time_budget(self.time_limit):
                 result = solve_case(case, None, self.settings, self._checkpoint(case))
             start["then_default_start"] = seed is not None
