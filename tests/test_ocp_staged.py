@@ -10,6 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from biped_opt.errors import SolverError
 from biped_opt.ocp import (
     BoundaryConstraint,
     Continuity,
@@ -75,6 +76,39 @@ def test_fixed_blocks_are_released_and_the_bounds_restored(monkeypatch):
     assert sol.iterations == sum(st["iterations"] for st in stages[:-1])
     # the heavier first phase gets the shorter time: the search moved t_s from 1 s down
     assert sol.durations["one"] < 0.95
+    assert np.array_equal(nlp.lbx, lbx) and np.array_equal(nlp.ubx, ubx)
+
+
+def test_a_trust_ratio_bounds_the_parameters_of_the_first_stage(monkeypatch):
+    nlp = _two_phase_nlp()
+    lbx, ubx = nlp.lbx.copy(), nlp.ubx.copy()
+    k = nlp.parameter_block("target").indices
+    seen = []
+    real = ocp_attempts.solve
+
+    def spy(nlp_, *args, **kwargs):
+        seen.append((nlp_.lbx[k].item(), nlp_.ubx[k].item()))
+        return real(nlp_, *args, **kwargs)
+
+    monkeypatch.setattr(ocp_attempts, "solve", spy)
+    stages: list[dict] = []
+    sol = ocp_staged.staged_solve(
+        nlp, OPTS, fix_parameters=("target",), stages=stages, parameter_trust=1.2
+    )
+    assert [st["stage"] for st in stages[:2]] == [
+        "fixed durations and target within x1.2",
+        "target released",
+    ]
+    # first stage: 1.5 / 1.2 <= target <= min(1.5 * 1.2, its upper bound 2); then released
+    assert seen[0] == pytest.approx((1.25, 1.8)) and seen[1] == (0.5, 2.0)
+    first = stages[0]
+    assert first["status"] == "optimal" and first["cost"] > stages[1]["cost"]
+    full = ocp_staged.staged_solve(nlp, OPTS, fix_parameters=("target",))
+    assert sol.parameters["target"][0] == pytest.approx(full.parameters["target"][0], abs=1e-6)
+    assert sol.cost == pytest.approx(full.cost, rel=1e-8)
+    assert np.array_equal(nlp.lbx, lbx) and np.array_equal(nlp.ubx, ubx)
+    with pytest.raises(SolverError, match="ratio > 1"):
+        ocp_staged.staged_solve(nlp, OPTS, fix_parameters=("target",), parameter_trust=1.0)
     assert np.array_equal(nlp.lbx, lbx) and np.array_equal(nlp.ubx, ubx)
 
 

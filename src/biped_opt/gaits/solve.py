@@ -105,6 +105,18 @@ degree 3, the free start reaches the same optimum on (12, 60) from the (6, 30) o
 iterations, 287 s: CoT 0.2069, k = 49 / 68 / 31 N m/rad, drift 2.1e-3) where the fixed start
 ends at 0.1820 (k = 10.4 / 16.9 / 8.4 N m/rad, acceptable after 1990 iterations, 31 minutes)."""
 
+SOLUTION_START_STIFFNESS_TRUST: float | None = None
+"""Ratio rho > 1: a soft gait started from a solution of its own actuation on another mesh
+(with :data:`SOLUTION_START_RELEASES_STIFFNESS` off) is solved first with its stiffness within
+[k0 / rho, k0 rho] of the start's k0 instead of fixed at it, then released.  None: fixed.
+Off: on the soft run at 0.25 m/s, f_h = 0.01 m, degree 3, with rho = 1.5 the (12, 60) round from
+the (6, 30) optimum (CoT 0.2383, every stiffness on its cap) took 1771 iterations and 673 s (its
+first stage: fatrop and adaptive IPOPT to their caps, the monotone retry acceptable after 820)
+and ended acceptable at CoT 0.1755, where the fixed start is optimal at 0.1853 in 180
+iterations and 213 s; the (24, 120) round from that point failed after 676 iterations and
+1199 s (the bounded stage ends at CoT 1.06, the released one at fatrop's cap, IPOPT stalled,
+its monotone retry failed)."""
+
 ADAPTIVE_ATTEMPT_ITERATIONS = 600
 """Iteration cap of a stage's first attempt with the adaptive barrier strategy when a monotone
 retry follows.  Which strategy converges depends on round-off: at 0.4 m/s, f_h 0.01 m the soft
@@ -248,8 +260,10 @@ def staged_solve(
     Returns:
         The final :class:`Solution`, with ``iterations`` and timings summed over the stages.
     """
-    own = solution_start and initial_guess is not None and SOLUTION_START_RELEASES_STIFFNESS
+    from_solution = solution_start and initial_guess is not None
+    own = from_solution and SOLUTION_START_RELEASES_STIFFNESS
     cold_soft = gp.actuation is Actuation.SOFT and warm_start is None and not own
+    trust = SOLUTION_START_STIFFNESS_TRUST if cold_soft and from_solution else None
     return ocp_staged.staged_solve(
         gp.nlp,
         solver,
@@ -259,6 +273,7 @@ def staged_solve(
         stages=stages,
         settings=_settings(max_switch_steps, gp.stride.gait, solver.first_solver),
         start_push=start_push,
+        parameter_trust=trust,
     )
 
 

@@ -26,6 +26,7 @@ from dataclasses import replace as dataclass_replace
 
 import numpy as np
 
+from biped_opt.errors import SolverError
 from biped_opt.ocp.layout import VariableBlock
 from biped_opt.ocp.nlp import NLP
 from biped_opt.ocp.options import SolverOptions
@@ -73,6 +74,23 @@ def _start(nlp: NLP, initial_guess: Solution | None, warm_start: Solution | None
     return nlp.guess.copy()
 
 
+def _hold(nlp: NLP, params: list[VariableBlock], x0: np.ndarray, trust: float | None) -> None:
+    """Fix ``params`` at their values in ``x0`` (``trust`` None) or bound them to
+    [x0 / trust, x0 trust] within their own bounds."""
+    for b in params:
+        value = x0[b.indices]
+        if trust is None:
+            nlp.fix(b, value)
+            continue
+        if not trust > 1.0 or np.any(value <= 0.0):
+            raise SolverError(
+                f"parameter_trust must be a ratio > 1 around positive start values, got "
+                f"{trust!r} with start values {np.ravel(value).tolist()}"
+            )
+        lo, hi = nlp.bounds_of(b)
+        nlp.set_bounds(b, np.maximum(lo, value / trust), np.minimum(hi, value * trust))
+
+
 def staged_solve(
     nlp: NLP,
     solver: SolverOptions,
@@ -82,6 +100,7 @@ def staged_solve(
     stages: list | None = None,
     settings: StagedSettings | None = None,
     start_push: float | None = None,
+    parameter_trust: float | None = None,
 ) -> Solution:
     """Solve ``nlp`` in the stages of this module.
 
@@ -96,6 +115,9 @@ def staged_solve(
         start_push: IPOPT's bound push (:attr:`SolverOptions.bound_push`) of the first stage
             when it starts from ``initial_guess`` without duals and ``solver`` leaves the push
             at None; the later stages start from duals and use ``solver`` as given.
+        parameter_trust: ratio rho > 1: in the first stage the parameters of
+            ``fix_parameters`` are bounded to [p0 / rho, p0 rho] (within their own bounds;
+            p0 > 0 their start values) instead of fixed.  None: fixed.
 
     Returns:
         The final :class:`Solution`, with ``iterations`` and timings summed over the stages.
@@ -116,13 +138,15 @@ def staged_solve(
         x0[d_idx] = x0[d_idx] * (float(total) / float(np.sum(x0[d_idx])))
     bounds = [nlp.bounds_of(b) for b in durations]
     calls: list[Solution] = []
-    first = "fixed durations" + "".join(f" and {name}" for name in fix_parameters)
+    held = "" if parameter_trust is None else f" within x{parameter_trust:g}"
+    first = "fixed durations" + "".join(f" and {name}{held}" for name in fix_parameters)
     with nlp.kept_bounds(durations):
         x0 = np.clip(x0, nlp.lbx, nlp.ubx)
         for b in durations:
             nlp.fix(b, x0[b.indices])
         cold = warm_start is None and settings.first_solver == "fatrop"
-        with nlp.fixed({b: x0[b.indices] for b in params}):
+        with nlp.kept_bounds(params):
+            _hold(nlp, params, x0, parameter_trust)
             sol = solve_stage(
                 nlp,
                 first_opts,
