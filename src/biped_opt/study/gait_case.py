@@ -186,7 +186,7 @@ def _load_checkpoint(folder: Path, start: str = "default") -> GaitResult | None:
     except BipedOptError:  # a torn or damaged checkpoint: solve the case afresh
         return None
     rounds = result.meta.get("mesh_refinement")
-    if result.meta.get(CHECKPOINT_START) != start:
+    if result.meta.pop(CHECKPOINT_START, None) != start:  # the key is the checkpoint's only
         return None
     return result if isinstance(rounds, list) and rounds and result.success else None
 
@@ -252,6 +252,7 @@ def solve_case(
     solver = replace(DEFAULT_SOLVER, max_iter=int(settings.max_iter))
     seed = warm_start if isinstance(warm_start, GaitResult) else None
     request = GaitRequest(case.gait, case.actuation, case.speed, case.clearance)
+    folder = None  # this start's checkpoint folder (refined solves with a checkpoint only)
     if settings.refine and settings.verify:  # refinement judges the verified drift
         refinement = (
             Refinement(max_rounds=MESH_CHECK_ROUNDS, mesh_check=True, order=settings.refine_order)
@@ -294,9 +295,7 @@ def solve_case(
         # whatever the status of that mesh's solve
         record["last_round_status"] = record["status"]
         record["status"] = Status.MAX_TIME.value
-        kept = checkpoint is not None and settings.refine
-        kept = kept and checkpoint_folder(checkpoint, start_key(warm_start)).is_dir()
-        record["resumable"] = bool(kept)
+        record["resumable"] = folder is not None and folder.is_dir()
     return CaseResult(record=record, payload=result)
 
 
